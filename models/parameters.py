@@ -1,0 +1,393 @@
+"""Physical parameters of a rear-wheel-steered machine with a haptic hand wheel.
+
+One flat, frozen, keyword-only dataclass holds every parameter, keyed by the
+symbols of Kis & Jánosi (2011) so that command-line overrides (``--set C_R=2e5``),
+vehicle files and JSON output all use the same names. Every value is in SI units
+and is validated on construction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "BUILTIN_VEHICLES",
+    "DEFAULT_VEHICLE",
+    "GRAVITY",
+    "ParameterError",
+    "ParameterSpec",
+    "Parameters",
+    "load_vehicle",
+    "parameter_specs",
+    "validate_speed",
+    "validate_speeds",
+    "vehicle_sources",
+]
+
+GRAVITY: Final = 9.80665
+"""Standard gravity [m/s²], used for axle loads and for expressing accelerations in g."""
+
+DEFAULT_VEHICLE: Final = "forage-harvester"
+"""Name of the built-in reference machine used wherever no vehicle is given."""
+
+
+class ParameterError(ValueError):
+    """A parameter, speed or vehicle file is not physically admissible.
+
+    A subclass of :class:`ValueError`, so ``except ValueError`` catches it too.
+    """
+
+
+@dataclass(frozen=True, slots=True)
+class ParameterSpec:
+    """Description of one parameter: symbol, unit, meaning and admissible range."""
+
+    symbol: str
+    unit: str
+    description: str
+    lower: float
+    lower_inclusive: bool
+    upper: float = math.inf
+    upper_inclusive: bool = False
+
+    def allowed(self) -> str:
+        """Human-readable admissible range, e.g. ``'> 0'`` or ``'in (0, 2)'``."""
+        if math.isinf(self.upper):
+            return (">= " if self.lower_inclusive else "> ") + f"{self.lower:g}"
+        left = "[" if self.lower_inclusive else "("
+        right = "]" if self.upper_inclusive else ")"
+        return f"in {left}{self.lower:g}, {self.upper:g}{right}"
+
+    def check(self, value: object) -> float:
+        """Return ``value`` as a float or raise :class:`ParameterError` naming the parameter."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(
+                f"parameter {self.symbol} = {value!r} has type {type(value).__name__}; "
+                f"expected a real number [{self.unit}] {self.allowed()}"
+            )
+        x = float(value)
+        if not math.isfinite(x):
+            raise ParameterError(
+                f"parameter {self.symbol} = {x!r} is not finite; "
+                f"allowed: a finite number [{self.unit}] {self.allowed()}"
+            )
+        low_ok = x >= self.lower if self.lower_inclusive else x > self.lower
+        high_ok = x <= self.upper if self.upper_inclusive else x < self.upper
+        if not (low_ok and high_ok):
+            raise ParameterError(
+                f"parameter {self.symbol} = {x!r} [{self.unit}] is out of range; "
+                f"allowed: {self.allowed()} ({self.description})"
+            )
+        return x
+
+
+def _p(
+    unit: str,
+    description: str,
+    *,
+    lower: float = 0.0,
+    lower_inclusive: bool = False,
+    upper: float = math.inf,
+    upper_inclusive: bool = False,
+) -> Any:
+    """Dataclass field carrying its unit, meaning and admissible range as metadata."""
+    return field(
+        metadata={
+            "unit": unit,
+            "description": description,
+            "lower": lower,
+            "lower_inclusive": lower_inclusive,
+            "upper": upper,
+            "upper_inclusive": upper_inclusive,
+        }
+    )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Parameters:
+    """Parameters of the machine, the mechanical column and the haptic unit (SI units).
+
+    All fields are keyword-only and required; use :meth:`reference` for the built-in
+    forage harvester and :meth:`replace` to change a few values. Construction raises
+    :class:`ParameterError` (a :class:`ValueError`) naming the offending parameter, its
+    value and the admissible range.
+    """
+
+    # --- chassis (single-track model) ---
+    m: float = _p("kg", "vehicle mass")
+    I_z: float = _p("kg m^2", "yaw moment of inertia about the centre of gravity")
+    a: float = _p("m", "distance from the centre of gravity to the front axle")
+    b: float = _p("m", "distance from the centre of gravity to the rear axle")
+    C_F: float = _p("N/rad", "front axle cornering stiffness (both tyres)")
+    C_R: float = _p("N/rad", "rear axle cornering stiffness (both tyres)")
+    t: float = _p("m", "pneumatic trail of the steered axle")
+    # --- saturating tyre for the nonlinear single-track model (magic formula) ---
+    mu: float = _p("1", "peak tyre-road friction coefficient of the magic-formula tyre")
+    C_mf: float = _p("1", "magic-formula shape factor C (1 < C < 2 gives a force peak)", upper=2.0)
+    E_mf: float = _p(
+        "1",
+        "magic-formula curvature factor E",
+        lower=-math.inf,
+        upper=1.0,
+        upper_inclusive=True,
+    )
+    # --- steering column ---
+    i_S: float = _p("1", "steering angle ratio: hand-wheel angle / road-wheel angle")
+    i_ST: float = _p(
+        "1", "steering torque ratio: kingpin aligning moment / torque felt at the hand wheel"
+    )
+    J_S: float = _p("kg m^2", "hand wheel and column inertia about the hand-wheel axis")
+    d_S: float = _p("N m s/rad", "hand wheel and column viscous friction", lower_inclusive=True)
+    # --- haptic BLDC unit ---
+    R: float = _p("ohm", "motor winding resistance")
+    L: float = _p("H", "motor winding inductance")
+    K_M: float = _p("N m/A", "motor torque constant")
+    K_B: float = _p("V s/rad", "motor back-EMF constant")
+    J_H: float = _p("kg m^2", "rotor inertia of the haptic motor (motor shaft)")
+    K_F: float = _p(
+        "N m s/rad", "viscous friction of the haptic unit at the motor shaft", lower_inclusive=True
+    )
+    i_H: float = _p("1", "belt ratio of the haptic unit: motor angle / hand-wheel angle")
+    i_M: float = _p(
+        "1", "force-feedback ratio: virtual kingpin moment / torque felt at the hand wheel"
+    )
+    U_max: float = _p("V", "supply voltage, the admissible motor voltage magnitude")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _spec_of(f).check(getattr(self, f.name)))
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def l(self) -> float:  # noqa: E743 - the wheelbase is called l in every textbook
+        """Wheelbase ``a + b`` [m]."""
+        return self.a + self.b
+
+    @property
+    def understeer_gradient(self) -> float:
+        """Understeer gradient ``K = m (b C_R − a C_F) / (l C_F C_R)`` [s²/m] (> 0 understeer)."""
+        return self.m * (self.b * self.C_R - self.a * self.C_F) / (self.l * self.C_F * self.C_R)
+
+    @property
+    def J_motor(self) -> float:
+        """Inertia at the motor shaft with the hand wheel riding on it [kg m²]."""
+        return self.J_H + self.J_S / self.i_H**2
+
+    @property
+    def K_motor(self) -> float:
+        """Viscous friction at the motor shaft with the hand wheel riding on it [N m s/rad]."""
+        return self.K_F + self.d_S / self.i_H**2
+
+    @classmethod
+    def symbols(cls) -> tuple[str, ...]:
+        """All parameter symbols in the canonical order (the order of the fields)."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def as_dict(self) -> dict[str, float]:
+        """Parameters as an ordered ``{symbol: value}`` dictionary in SI units."""
+        return {name: float(getattr(self, name)) for name in self.symbols()}
+
+    def as_vector(self) -> list[float]:
+        """Parameter values in :meth:`symbols` order (the CasADi parameter vector)."""
+        return [float(getattr(self, name)) for name in self.symbols()]
+
+    def replace(self, **changes: float) -> Parameters:
+        """Return a copy with some parameters changed (validated like the constructor).
+
+        Raises
+        ------
+        ParameterError
+            If a key is not a parameter symbol or a value is not admissible.
+        """
+        unknown = sorted(set(changes) - set(self.symbols()))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter(s) {', '.join(unknown)}; allowed: {', '.join(self.symbols())}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object], *, source: str = "mapping") -> Parameters:
+        """Build parameters from a mapping, rejecting unknown and missing keys.
+
+        Parameters
+        ----------
+        values
+            ``{symbol: value}`` with every symbol of :meth:`symbols`.
+        source
+            Where the mapping came from, quoted in error messages.
+        """
+        names = set(cls.symbols())
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ParameterError(
+                f"{source}: unknown parameter(s) {', '.join(unknown)}; "
+                f"allowed: {', '.join(cls.symbols())}"
+            )
+        missing = [n for n in cls.symbols() if n not in values]
+        if missing:
+            raise ParameterError(f"{source}: missing parameter(s) {', '.join(missing)}")
+        try:
+            return cls(**{k: values[k] for k in cls.symbols()})  # type: ignore[arg-type]
+        except ParameterError as exc:
+            raise ParameterError(f"{source}: {exc}") from None
+
+    @classmethod
+    def reference(cls) -> Parameters:
+        """The built-in reference forage harvester (see ``docs/reference-vehicle.md``)."""
+        return load_vehicle(DEFAULT_VEHICLE)
+
+
+def _spec_of(f: dataclasses.Field[Any]) -> ParameterSpec:
+    md = f.metadata
+    return ParameterSpec(
+        symbol=f.name,
+        unit=md["unit"],
+        description=md["description"],
+        lower=md["lower"],
+        lower_inclusive=md["lower_inclusive"],
+        upper=md["upper"],
+        upper_inclusive=md["upper_inclusive"],
+    )
+
+
+def parameter_specs() -> tuple[ParameterSpec, ...]:
+    """Unit, meaning and admissible range of every parameter, in canonical order."""
+    return tuple(_spec_of(f) for f in dataclasses.fields(Parameters))
+
+
+def _build_doc() -> str:
+    lines = [Parameters.__doc__ or "", "", "    Attributes", "    ----------"]
+    for s in parameter_specs():
+        lines.append(f"    {s.symbol} : float")
+        lines.append(f"        {s.description} [{s.unit}], {s.allowed()}.")
+    return "\n".join(lines) + "\n"
+
+
+Parameters.__doc__ = _build_doc()
+
+BUILTIN_VEHICLES: Final = ("forage-harvester",)
+"""Names of the vehicle files shipped with the package."""
+
+_TOP_LEVEL_KEYS: Final = frozenset({"name", "description", "parameters", "sources"})
+
+
+def load_vehicle(vehicle: str | Path) -> Parameters:
+    """Load a vehicle by built-in name or from a TOML file.
+
+    The file has optional ``name`` and ``description`` strings, an optional
+    ``[sources]`` table (``symbol = "basis of the value"``) and a ``[parameters]``
+    table with every symbol of :meth:`Parameters.symbols` in SI units.
+
+    Parameters
+    ----------
+    vehicle
+        A built-in name (see :data:`BUILTIN_VEHICLES`) or a path to a ``.toml`` file.
+
+    Raises
+    ------
+    ParameterError
+        Unknown built-in name, unreadable or malformed file, unknown, missing,
+        non-numeric or non-finite keys, or values outside their admissible range.
+    """
+    text, source = _read_vehicle_text(vehicle)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{source}: invalid TOML: {exc}") from None
+    unknown = sorted(set(data) - _TOP_LEVEL_KEYS)
+    if unknown:
+        raise ParameterError(
+            f"{source}: unknown top-level key(s) {', '.join(unknown)}; "
+            f"allowed: {', '.join(sorted(_TOP_LEVEL_KEYS))}"
+        )
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise ParameterError(f"{source}: '{key}' must be a string, got {data[key]!r}")
+    if "sources" in data and not isinstance(data["sources"], dict):
+        raise ParameterError(f"{source}: [sources] must be a table")
+    table = data.get("parameters")
+    if not isinstance(table, dict):
+        raise ParameterError(f"{source}: missing [parameters] table")
+    return Parameters.from_mapping(table, source=source)
+
+
+def vehicle_sources(vehicle: str | Path) -> dict[str, str]:
+    """The ``[sources]`` table of a vehicle file: the basis of each value."""
+    text, _ = _read_vehicle_text(vehicle)
+    data = tomllib.loads(text)
+    return {str(k): str(v) for k, v in data.get("sources", {}).items()}
+
+
+def _read_vehicle_text(vehicle: str | Path) -> tuple[str, str]:
+    if isinstance(vehicle, str) and vehicle in BUILTIN_VEHICLES:
+        res = resources.files("rwsteer.models").joinpath("vehicles", f"{vehicle}.toml")
+        return res.read_text(encoding="utf-8"), f"built-in vehicle '{vehicle}'"
+    path = Path(vehicle)
+    if not path.suffix and isinstance(vehicle, str):
+        raise ParameterError(
+            f"vehicle {vehicle!r} is neither a built-in name "
+            f"({', '.join(BUILTIN_VEHICLES)}) nor a .toml file"
+        )
+    try:
+        return path.read_text(encoding="utf-8"), str(path)
+    except OSError as exc:
+        raise ParameterError(f"vehicle file {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def validate_speed(speed: object, *, name: str = "speed") -> float:
+    """Return a forward speed [m/s] as float, or raise naming it (must be finite and > 0).
+
+    The single-track model divides by the speed, so standstill is excluded.
+    """
+    if isinstance(speed, np.floating | np.integer):
+        speed = float(speed)
+    if isinstance(speed, bool) or not isinstance(speed, int | float):
+        raise ParameterError(
+            f"{name} = {speed!r} is not a real number; allowed: finite speed > 0 m/s"
+        )
+    x = float(speed)
+    if not math.isfinite(x) or x <= 0.0:
+        raise ParameterError(
+            f"{name} = {x!r} m/s is not allowed; allowed: finite speed > 0 m/s "
+            "(the single-track model is singular at standstill)"
+        )
+    return x
+
+
+def validate_speeds(speeds: object) -> NDArray[np.float64]:
+    """Validate one speed or a sequence of speeds [m/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        1-D float array, shape ``(n,)`` with ``n >= 1``.
+
+    Raises
+    ------
+    ParameterError
+        Empty input, non-numeric entries, or any speed that is not finite and > 0.
+    """
+    try:
+        arr = np.atleast_1d(np.asarray(speeds, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"speeds = {speeds!r} are not real numbers; allowed: finite speeds > 0 m/s"
+        ) from None
+    if arr.size == 0:
+        raise ParameterError("speeds: empty; allowed: at least one finite speed > 0 m/s")
+    bad = ~np.isfinite(arr) | (arr <= 0.0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        validate_speed(float(arr[k]), name=f"speed[{k}]" if arr.size > 1 else "speed")
+    return arr

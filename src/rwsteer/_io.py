@@ -1,0 +1,144 @@
+"""Atomic output writing: nothing half-written is ever left in an output folder.
+
+Every file goes to a temporary name in the destination folder (hidden, suffix
+``.partial``) and is moved into place with :func:`os.replace`, which is atomic on
+POSIX file systems. An interrupted run therefore leaves either the complete file
+or no file, plus at most hidden ``.partial`` files that :func:`cleanup_partials`
+removes (and that are removed on any exception raised while writing).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = [
+    "OutputExistsError",
+    "atomic_open",
+    "cleanup_partials",
+    "prepare_output_dir",
+    "save_figure",
+    "write_bytes",
+    "write_csv",
+    "write_json",
+    "write_text",
+]
+
+PARTIAL_SUFFIX = ".partial"
+
+
+class OutputExistsError(FileExistsError):
+    """The output folder already holds results and ``force`` was not given."""
+
+
+def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
+    """Create an output folder; refuse a non-empty existing one unless ``force``.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists, is not empty and ``force`` is false.
+    NotADirectoryError
+        ``path`` exists and is a file.
+    """
+    out = Path(path)
+    if out.exists():
+        if not out.is_dir():
+            raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
+        cleanup_partials(out)
+        if any(out.iterdir()) and not force:
+            raise OutputExistsError(
+                f"output folder {str(out)!r} is not empty; pass force=True (--force) to overwrite"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def cleanup_partials(folder: str | Path) -> None:
+    """Remove leftover temporary files of interrupted writes in ``folder``."""
+    for p in Path(folder).glob(f".*{PARTIAL_SUFFIX}"):
+        with contextlib.suppress(OSError):
+            p.unlink()
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path``; on success rename it onto ``path``.
+
+    Parameters
+    ----------
+    path
+        Final destination.
+    mode
+        ``"w"`` (text, UTF-8, ``\\n`` newlines) or ``"wb"``.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode {mode!r} is not allowed; allowed: 'w', 'wb'")
+    dest = Path(path)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=PARTIAL_SUFFIX, dir=dest.parent)
+    try:
+        if mode == "w":
+            fh: IO[Any] = open(fd, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
+        else:
+            fh = open(fd, "wb")  # noqa: SIM115
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write text atomically; returns the path."""
+    with atomic_open(path, "w") as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write bytes atomically; returns the path."""
+    with atomic_open(path, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """Write JSON atomically (indented, keys in insertion order, finite numbers only)."""
+    return write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> Path:
+    """Write a CSV table atomically with a header row."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow(row)
+    return write_text(path, buf.getvalue())
+
+
+def save_figure(fig: Any, stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+    """Save a matplotlib figure atomically as ``stem.png``, ``stem.svg``, ...
+
+    Returns the written paths. SVGs are written without a creation date so that
+    repeated runs give identical files.
+    """
+    written = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        metadata = {"Date": None} if fmt == "svg" else {}
+        fig.savefig(buf, format=fmt, dpi=150, metadata=metadata)
+        written.append(write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
+    return written
