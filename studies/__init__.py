@@ -14,4 +14,6 @@ __all__ = ["cli_commands"]
 
 def cli_commands() -> list[Callable[[Any], None]]:
     """Functions that add this package's subcommands to the ``rwsteer`` parser."""
-    return []
+    from .reproduce import register
+
+    return [register]

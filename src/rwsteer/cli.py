@@ -26,7 +26,17 @@ from rwsteer.models import (
     load_vehicle,
 )
 
-__all__ = ["main", "parse_set", "parse_speeds"]
+__all__ = [
+    "CliError",
+    "add_output_args",
+    "add_speed_args",
+    "add_vehicle_args",
+    "main",
+    "params_from_args",
+    "parse_set",
+    "parse_speeds",
+    "speeds_from_args",
+]
 
 MAX_SPEEDS = 1_000_000
 
@@ -86,7 +96,7 @@ def parse_set(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
+def add_vehicle_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--vehicle",
         default=DEFAULT_VEHICLE,
@@ -102,7 +112,7 @@ def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_speed_args(p: argparse.ArgumentParser, *, required: bool) -> None:
+def add_speed_args(p: argparse.ArgumentParser, *, required: bool) -> None:
     p.add_argument(
         "--speed",
         action="append",
@@ -113,6 +123,16 @@ def _add_speed_args(p: argparse.ArgumentParser, *, required: bool) -> None:
     )
     p.add_argument("--speeds", metavar="START:STOP:STEP", help="inclusive speed grid [m/s]")
     p.set_defaults(_speeds_required=required)
+
+
+def add_output_args(p: argparse.ArgumentParser, *, default: str) -> None:
+    """``--out DIR`` (default ``default``) and ``--force`` (overwrite a non-empty folder)."""
+    p.add_argument(
+        "--out", default=default, metavar="DIR", help=f"output folder (default: {default})"
+    )
+    p.add_argument(
+        "--force", action="store_true", help="write into an existing non-empty output folder"
+    )
 
 
 def params_from_args(args: argparse.Namespace) -> Parameters:
@@ -190,8 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("linearize", help="linear models (A, B, poles) of a system at given speeds")
     p.add_argument("--system", required=True, choices=SYSTEMS, help="system to linearise")
-    _add_speed_args(p, required=True)
-    _add_vehicle_args(p)
+    add_speed_args(p, required=True)
+    add_vehicle_args(p)
     p.add_argument(
         "--convention",
         choices=("iso", "paper"),

@@ -1,0 +1,42 @@
+"""``rwsteer reproduce TARGET``: regenerate the paper's figures and checks.
+
+Each target is a module of :mod:`rwsteer.studies` exposing
+``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when
+their target is run, so ``rwsteer --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from typing import Any, Final
+
+__all__ = ["TARGETS", "register"]
+
+TARGETS: Final[dict[str, tuple[str, str]]] = {
+    "fig2": ("rwsteer.studies.fig2", "free-control pole maps of the paper's Fig. 2a-e"),
+    "validity": (
+        "rwsteer.studies.validity",
+        "where the linear single-track model stops being valid (nonlinear tyres)",
+    ),
+}
+"""Reproduction targets: name -> (module, one-line description)."""
+
+
+def register(sub: Any) -> None:
+    """Add ``reproduce`` and its targets to the ``rwsteer`` subcommand parsers."""
+    p = sub.add_parser("reproduce", help="reproduce the paper's figures and claims")
+    targets = p.add_subparsers(dest="target", required=True, parser_class=type(p))
+    for name, (module, description) in TARGETS.items():
+        tp = targets.add_parser(name, help=description, description=description)
+        mod = importlib.import_module(module)
+        mod.add_arguments(tp)
+        tp.set_defaults(_run=_runner(module))
+
+
+def _runner(module: str) -> Any:
+    def run(args: argparse.Namespace) -> int:
+        result: int = importlib.import_module(module).run(args)
+        return result
+
+    return run
