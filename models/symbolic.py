@@ -71,6 +71,8 @@ STATE_UNITS: Final[dict[str, str]] = {
     "tau_D": "N m",
     "u": "V",
     "a_y": "m/s^2",
+    "alpha_F": "rad",
+    "alpha_R": "rad",
 }
 """Units of every state, input and output name used by the systems."""
 

@@ -1,0 +1,194 @@
+"""Explicit emulation gain (Kis & Jánosi 2011, §3.2), derived symbolically in CasADi.
+
+The haptic motor reproduces at the hand wheel the aligning torque of a *virtual
+front-steered axle* in the machine's current state, plus a synthetic viscous
+friction ``d`` (given at the hand wheel):
+
+* virtual front wheel angle ``δ_F,virt = −s_R θ / i_S`` (it turns the machine the
+  same way as the real rear wheels, ``δ_R = s_R θ / i_S``; ``s_R = −1`` for the
+  ``iso`` convention, ``+1`` for the paper's);
+* virtual slip angle ``α_virt = δ_F,virt − β − a r / v`` with the controller's
+  cornering-stiffness estimate ``Ĉ_F``;
+* felt torque ``τ_hw = (dδ_F,virt/dθ) · (−t Ĉ_F α_virt) / i_M − d θ̇`` (virtual work
+  through the virtual linkage with the force-feedback ratio ``i_M``);
+* motor torque at the motor shaft ``τ_M = τ_hw / i_H``, and the voltage that makes the
+  motor produce it with the inductance neglected,
+  ``u = R τ_M / K_M + K_B φ̇`` (the back-EMF term only with compensation on).
+
+The gain is ``K = −∂u/∂x`` in the ``sbw`` state order ``[beta, r, phi_dot, phi]``
+(python-control's convention ``u = −K x``), obtained with :func:`casadi.jacobian` in
+the named function ``emulation_gain(v, C_F_hat, d, p) -> K``. For ``sbw-full`` the
+current is not fed back (gain 0 on ``i``).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..models.parameters import ParameterError, Parameters, validate_speeds
+from ..models.symbolic import check_convention, parameter_symbols, rear_steer_sign
+
+__all__ = [
+    "emulation_gain",
+    "emulation_gain_function",
+    "emulation_gains",
+    "emulation_voltage_expression",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def emulation_voltage_expression(
+    convention: str = "iso", *, back_emf_compensation: bool = True
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Symbolic emulation voltage law ``u(x; v, Ĉ_F, d, p)``.
+
+    Returns
+    -------
+    tuple
+        ``(u, x, v, C_F_hat, d, p)``: the voltage [V] and its CasADi symbols, with
+        ``x = [beta, r, phi_dot, phi]``.
+    """
+    check_convention(convention)
+    p, P = parameter_symbols()
+    beta, r, phi_dot, phi = (ca.SX.sym(n) for n in ("beta", "r", "phi_dot", "phi"))
+    x = ca.vertcat(beta, r, phi_dot, phi)
+    v, C_F_hat, d = ca.SX.sym("v"), ca.SX.sym("C_F_hat"), ca.SX.sym("d")
+    s_R = rear_steer_sign(convention)
+    theta, theta_dot = phi / P["i_H"], phi_dot / P["i_H"]
+    ddelta_dtheta = -s_R / P["i_S"]  # virtual front wheel angle per hand-wheel angle
+    alpha_virt = ddelta_dtheta * theta - beta - P["a"] * r / v
+    kingpin_moment = -P["t"] * C_F_hat * alpha_virt
+    tau_hw = (ddelta_dtheta * P["i_S"]) * kingpin_moment / P["i_M"] - d * theta_dot
+    tau_M = tau_hw / P["i_H"]
+    u = P["R"] * tau_M / P["K_M"]
+    if back_emf_compensation:
+        u = u + P["K_B"] * phi_dot
+    return u, x, v, C_F_hat, d, p
+
+
+@lru_cache(maxsize=8)
+def emulation_gain_function(
+    convention: str = "iso", *, back_emf_compensation: bool = True
+) -> ca.Function:
+    """Named CasADi function ``emulation_gain(v, C_F_hat, d, p) -> K`` (1×4, u = −K x).
+
+    Inputs: speed [m/s], the controller's front cornering stiffness [N/rad], the
+    synthetic viscous friction at the hand wheel [N m s/rad] and the parameter vector
+    in :meth:`Parameters.symbols` order.
+    """
+    u, x, v, C_F_hat, d, p = emulation_voltage_expression(
+        convention, back_emf_compensation=back_emf_compensation
+    )
+    K = -ca.jacobian(u, x)
+    return ca.Function(
+        "emulation_gain",
+        [v, C_F_hat, d, p],
+        [ca.densify(K)],
+        ["v", "C_F_hat", "d", "p"],
+        ["K"],
+    )
+
+
+@lru_cache(maxsize=32)
+def _mapped_gain_function(convention: str, back_emf_compensation: bool, n: int) -> ca.Function:
+    fn = emulation_gain_function(convention, back_emf_compensation=back_emf_compensation)
+    return fn.map(n, "serial")
+
+
+def _check_damping(d: FloatArray) -> None:
+    bad = ~np.isfinite(d) | (d < 0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ParameterError(
+            f"damping = {float(d.ravel()[k])!r} N m s/rad is not allowed; "
+            "allowed: finite, >= 0 (synthetic viscous friction at the hand wheel)"
+        )
+
+
+def emulation_gains(
+    params: Parameters,
+    speeds: ArrayLike,
+    damping: ArrayLike,
+    *,
+    C_F_hat: float | None = None,
+    back_emf_compensation: bool = True,
+    convention: str = "iso",
+    full: bool = False,
+) -> FloatArray:
+    """Emulation gains at many speeds in one batched evaluation.
+
+    Parameters
+    ----------
+    params
+        Machine parameters (the controller uses their geometry and motor constants).
+    speeds
+        Forward speeds [m/s], shape ``(N,)``.
+    damping
+        Synthetic viscous friction at the hand wheel [N m s/rad], scalar or ``(N,)``.
+    C_F_hat
+        Controller's front cornering stiffness [N/rad]; ``params.C_F`` when omitted.
+    back_emf_compensation
+        Add ``K_B φ̇`` to the voltage (default on).
+    convention
+        Rear-steering sign convention of the plant, ``"iso"`` or ``"paper"``.
+    full
+        Append a zero gain on the current for the ``sbw-full`` plant.
+
+    Returns
+    -------
+    numpy.ndarray
+        Gains, shape ``(N, 4)`` (``(N, 5)`` with ``full``), ``u = −K x`` [V per state unit].
+    """
+    v = validate_speeds(speeds)
+    d = np.broadcast_to(np.asarray(damping, dtype=float), v.shape).astype(float)
+    _check_damping(d)
+    c = params.C_F if C_F_hat is None else C_F_hat
+    if isinstance(c, bool) or not isinstance(c, int | float) or not np.isfinite(c) or c <= 0:
+        raise ParameterError(f"C_F_hat = {c!r} N/rad is not allowed; allowed: finite, > 0")
+    n = v.shape[0]
+    fn = _mapped_gain_function(convention, back_emf_compensation, n)
+    p = np.tile(np.asarray(params.as_vector()).reshape(-1, 1), (1, n))
+    out = fn(v.reshape(1, n), np.full((1, n), float(c)), d.reshape(1, n), p)
+    K: FloatArray = np.asarray(out.full(), dtype=float).reshape(n, 4)
+    if full:
+        K = np.hstack([K, np.zeros((n, 1))])
+    return K
+
+
+def emulation_gain(
+    params: Parameters,
+    speed: float,
+    damping: float,
+    *,
+    C_F_hat: float | None = None,
+    back_emf_compensation: bool = True,
+    convention: str = "iso",
+    full: bool = False,
+) -> FloatArray:
+    """Emulation gain at one speed, ``u = −K x`` with ``x = [beta, r, phi_dot, phi]``.
+
+    See :func:`emulation_gains` for the parameters. Returns shape ``(4,)`` (``(5,)``
+    with ``full``).
+
+    Examples
+    --------
+    >>> from rwsteer.models import Parameters
+    >>> from rwsteer.design import emulation_gain
+    >>> K = emulation_gain(Parameters.reference(), 10.0, damping=0.5)
+    >>> K.shape
+    (4,)
+    """
+    return emulation_gains(
+        params,
+        [speed],
+        damping,
+        C_F_hat=C_F_hat,
+        back_emf_compensation=back_emf_compensation,
+        convention=convention,
+        full=full,
+    )[0]

@@ -1,0 +1,191 @@
+"""Pole regions in the style of MATLAB's ``TuningGoal.Poles``.
+
+A :class:`PoleRegion` is the intersection of up to three convex sets of the complex
+plane, each switched off by its neutral value:
+
+* minimum decay ``σ`` (``decay``): ``Re s ≤ −σ`` (``σ = 0`` asks for stability only);
+* minimum damping ratio ``ζ`` (``damping``): ``Re s ≤ −ζ |s|``, a sector of half-angle
+  ``arccos ζ`` about the negative real axis (``ζ = 0`` is off);
+* maximum natural frequency ``ω`` (``frequency``): ``|s| ≤ ω`` (``ω = ∞`` is off).
+
+With every limit off the region is the open left half-plane: ``σ = 0`` is checked
+strictly (``Re s < 0``, see :meth:`PoleRegion.contains`), so a marginal pole on the
+imaginary axis is never accepted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..models.parameters import ParameterError
+
+__all__ = ["PoleRegion", "parse_region"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PoleRegion:
+    """Closed-loop pole region: decay, damping ratio and natural-frequency limits.
+
+    Attributes
+    ----------
+    decay : float
+        Minimum decay rate ``σ`` [1/s], ``≥ 0``; poles must satisfy ``Re s ≤ −σ``.
+        With ``σ = 0`` the check is strict (``Re s < 0``): marginal poles are not stable.
+    damping : float
+        Minimum damping ratio ``ζ`` in ``[0, 1)``; ``0`` switches the limit off.
+    frequency : float
+        Maximum natural frequency ``ω`` [rad/s], ``> 0``; ``math.inf`` switches it off.
+    """
+
+    decay: float = 0.0
+    damping: float = 0.0
+    frequency: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("decay", "damping", "frequency"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ParameterError(f"region {name} = {value!r} is not a real number")
+            object.__setattr__(self, name, float(value))
+        if not (math.isfinite(self.decay) and self.decay >= 0.0):
+            raise ParameterError(
+                f"region decay = {self.decay!r} 1/s is not allowed; allowed: finite, >= 0"
+            )
+        if not (math.isfinite(self.damping) and 0.0 <= self.damping < 1.0):
+            raise ParameterError(
+                f"region damping = {self.damping!r} is not allowed; allowed: in [0, 1)"
+            )
+        if math.isnan(self.frequency) or self.frequency <= 0.0:
+            raise ParameterError(
+                f"region frequency = {self.frequency!r} rad/s is not allowed; "
+                "allowed: > 0 (inf switches the limit off)"
+            )
+        if self.frequency <= self.decay:
+            raise ParameterError(
+                f"region frequency = {self.frequency!r} rad/s must exceed decay = "
+                f"{self.decay!r} 1/s, otherwise the region is empty"
+            )
+
+    # ---------------------------------------------------------------- geometry
+    @property
+    def sector_angle(self) -> float:
+        """Half-angle of the damping sector about the negative real axis [rad]."""
+        return math.acos(self.damping)
+
+    def distances(self, poles: ArrayLike) -> NDArray[np.float64]:
+        """Signed distance of each pole to the region boundary [1/s].
+
+        Positive inside, negative outside. Inside it is the exact Euclidean distance to
+        the boundary; outside it is the largest distance to one of the violated
+        constraint sets (exact when one constraint is violated, a lower bound on the
+        distance to the region otherwise).
+
+        Parameters
+        ----------
+        poles
+            Complex poles, any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            Same shape as ``poles``.
+        """
+        s = np.asarray(poles, dtype=complex)
+        d_half = -s.real - self.decay  # >0 inside
+        slacks = [d_half]
+        if self.damping > 0.0:
+            theta = self.sector_angle
+            rho = np.abs(s)
+            phi = np.arctan2(np.abs(s.imag), -s.real)  # angle from the negative real axis
+            inside = phi <= theta
+            gap = np.where(inside, theta - phi, phi - theta)
+            dist = np.where(gap < math.pi / 2, rho * np.sin(np.minimum(gap, math.pi / 2)), rho)
+            slacks.append(np.where(inside, dist, -dist))
+        if math.isfinite(self.frequency):
+            slacks.append(self.frequency - np.abs(s))
+        stacked = np.stack(slacks)
+        inside_all = np.all(stacked >= 0.0, axis=0)
+        inside_dist = stacked.min(axis=0)
+        outside_dist = np.where(stacked < 0.0, stacked, 0.0).min(axis=0)
+        out: NDArray[np.float64] = np.where(inside_all, inside_dist, outside_dist)
+        return out
+
+    def margin(self, poles: ArrayLike) -> float:
+        """Smallest signed distance of the poles to the boundary (> 0: all inside) [1/s]."""
+        d = self.distances(poles)
+        return float(d.min()) if d.size else math.inf
+
+    def contains(self, poles: ArrayLike, *, tol: float = 0.0) -> bool:
+        """True when every pole lies in the region.
+
+        Parameters
+        ----------
+        poles
+            Complex poles, any shape.
+        tol
+            Allowed violation [1/s] (``≥ 0``), for poles computed in floating point.
+            With ``decay == 0`` a pole on the imaginary axis is never contained.
+        """
+        if tol < 0 or not math.isfinite(tol):
+            raise ParameterError(f"tol = {tol!r} is not allowed; allowed: finite, >= 0")
+        s = np.asarray(poles, dtype=complex)
+        if s.size == 0:
+            return True
+        if self.decay == 0.0 and bool(np.any(s.real >= 0.0)):
+            return False
+        return bool(self.distances(s).min() >= -tol)
+
+    def as_dict(self) -> dict[str, float | None]:
+        """``{"decay": σ, "damping": ζ, "frequency": ω}`` with ``None`` for ``ω = ∞`` (JSON)."""
+        return {
+            "decay": self.decay,
+            "damping": self.damping,
+            "frequency": None if math.isinf(self.frequency) else self.frequency,
+        }
+
+    def describe(self) -> str:
+        """Short text form, e.g. ``'Re s <= -0.5, zeta >= 0.3, |s| <= 50'``."""
+        parts = [f"Re s <= -{self.decay:g}" if self.decay > 0 else "Re s < 0"]
+        if self.damping > 0:
+            parts.append(f"zeta >= {self.damping:g}")
+        if math.isfinite(self.frequency):
+            parts.append(f"|s| <= {self.frequency:g} rad/s")
+        return ", ".join(parts)
+
+
+_REGION_KEYS = ("decay", "damping", "frequency")
+
+
+def parse_region(text: str) -> PoleRegion:
+    """Parse ``decay=S,damping=Z,frequency=W`` (any subset, any order) into a region.
+
+    ``frequency=inf`` (or omitting it) switches the frequency limit off.
+
+    Raises
+    ------
+    ParameterError
+        Unknown keys, repeated keys, non-numbers or inadmissible values.
+    """
+    values: dict[str, float] = {}
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        key, sep, val = item.partition("=")
+        key = key.strip()
+        if not sep:
+            raise ParameterError(f"region item {item!r}: expected KEY=VALUE")
+        if key not in _REGION_KEYS:
+            raise ParameterError(
+                f"region key {key!r} is unknown; allowed: {', '.join(_REGION_KEYS)}"
+            )
+        if key in values:
+            raise ParameterError(f"region key {key!r} is given twice")
+        try:
+            values[key] = float(val)
+        except ValueError:
+            raise ParameterError(f"region {key} = {val.strip()!r} is not a number") from None
+    return PoleRegion(**values)
