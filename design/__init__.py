@@ -3,6 +3,15 @@
 The public API is flat: ``from rwsteer.design import emulation_gain, PoleRegion``.
 """
 
+from .damping import (
+    DEFAULT_DAMPING_RANGE,
+    DampingResult,
+    DampingSchedule,
+    damping_schedule,
+    emulation_closed_loop_family,
+    feasible_damping_intervals,
+    optimal_damping,
+)
 from .emulation import (
     emulation_gain,
     emulation_gain_function,
@@ -12,10 +21,17 @@ from .emulation import (
 from .regions import PoleRegion, parse_region
 
 __all__ = [
+    "DEFAULT_DAMPING_RANGE",
+    "DampingResult",
+    "DampingSchedule",
     "PoleRegion",
+    "damping_schedule",
+    "emulation_closed_loop_family",
     "emulation_gain",
     "emulation_gain_function",
     "emulation_gains",
     "emulation_voltage_expression",
+    "feasible_damping_intervals",
+    "optimal_damping",
     "parse_region",
 ]

@@ -1,0 +1,499 @@
+"""Optimal synthetic damping of the emulation loop for a pole region.
+
+The emulation voltage law is linear in the synthetic viscous friction ``d``, and
+``d`` only enters the gain on ``φ̇``. The closed loop is therefore a rank-one affine
+family ``A_cl(d) = A₀ + d M`` and its characteristic polynomial is affine in ``d``:
+
+    p(s, d) = det(s I − A₀ − d M) = p₀(s) + d q(s).
+
+A pole lies on the boundary of a :class:`~rwsteer.design.PoleRegion` only where
+``d = −p₀(s) / q(s)`` is real for some ``s`` on that boundary (the decay line
+``s = −σ + jω``, the damping ray ``s = ρ e^{j(π − arccos ζ)}``, the frequency circle
+``|s| = ω_max``). Each condition is a real polynomial equation in one variable, so
+every value of ``d`` at which region membership can change is found exactly by
+polynomial root finding — no bisection. Between consecutive candidates membership
+is constant and is decided by one eigenvalue evaluation at the midpoint. This gives
+every feasible interval of ``d`` in the search range (the feasible set need not be
+an interval: extra damping can destabilise at high speed).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize_scalar
+
+from ..models.linear import linearize_sweep, sorted_poles
+from ..models.parameters import ParameterError, Parameters, validate_speeds
+from .emulation import emulation_gains
+from .regions import PoleRegion
+
+__all__ = [
+    "DEFAULT_DAMPING_RANGE",
+    "DampingResult",
+    "DampingSchedule",
+    "damping_schedule",
+    "emulation_closed_loop_family",
+    "feasible_damping_intervals",
+    "optimal_damping",
+]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+DEFAULT_DAMPING_RANGE: tuple[float, float] = (0.0, 20.0)
+"""Default search range of the synthetic viscous friction at the hand wheel [N m s/rad].
+
+Twenty N m s/rad is about nine times the back-EMF damping of the reference motor
+felt at the hand wheel; beyond it the hand wheel feels locked.
+"""
+
+# Candidates are deliberately generous: a spurious candidate only splits an interval
+# (membership is decided by eigenvalues at the midpoints and equal neighbours merge),
+# while a missed one would hide a boundary. Root finding on the composed polynomials
+# can lose up to ~1e-4 relative accuracy at multiple roots, hence the loose limits.
+_IMAG_TOL = 1e-3  # relative imaginary part accepted for a real candidate d
+_ROOT_TOL = 1e-3  # |Im t| (or ||z| - 1|) accepted for a real (unit-circle) root
+_SAFETY = 1e-9  # relative step into the feasible set from an exact boundary value
+
+
+def _compose(coeffs: ArrayLike, a: complex, b: complex) -> NDArray[np.complex128]:
+    """Coefficients (highest first) of ``p(a + b t)`` for ``p`` given by ``coeffs``."""
+    out = np.zeros(1, dtype=complex)
+    lin = np.array([b, a], dtype=complex)
+    for c in np.asarray(coeffs, dtype=complex):
+        out = np.polyadd(np.polymul(out, lin), [c])
+    return out
+
+
+def _real_roots(coeffs: ArrayLike, *, nonnegative: bool) -> FloatArray:
+    c = np.trim_zeros(np.real_if_close(np.asarray(coeffs)), "f")
+    c = np.asarray(c, dtype=float)
+    if c.size <= 1:
+        return np.zeros(0)
+    scale = np.max(np.abs(c))
+    if scale == 0:
+        return np.zeros(0)
+    roots = np.roots(c / scale)
+    keep = np.abs(roots.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(roots))
+    r = roots.real[keep]
+    return r[r >= 0] if nonnegative else r
+
+
+def _candidates_on_curve(p0: FloatArray, q: FloatArray, points: ComplexArray) -> list[float]:
+    """Real ``d = −p₀(s)/q(s)`` at boundary points ``s`` (discarding complex ones)."""
+    out = []
+    for s in points:
+        qs = np.polyval(q, s)
+        if abs(qs) == 0.0:
+            continue
+        d = -np.polyval(p0, s) / qs
+        if abs(d.imag) <= _IMAG_TOL * max(1.0, abs(d.real)):
+            out.append(float(d.real))
+    return out
+
+
+def _boundary_candidates(p0: FloatArray, q: FloatArray, region: PoleRegion) -> list[float]:
+    """Every ``d`` at which a root of ``p₀ + d q`` lies on the region boundary."""
+    cands: list[float] = []
+    # decay line s = -σ + jω, ω >= 0 (the polynomial has real coefficients: symmetric)
+    P = _compose(p0, -region.decay, 1j)
+    Q = _compose(q, -region.decay, 1j)
+    F = np.polymul(P, np.conj(Q)).imag
+    w = _real_roots(F, nonnegative=True)
+    cands += _candidates_on_curve(p0, q, -region.decay + 1j * w)
+    # damping ray s = ρ e^{jψ}, ψ = π − arccos ζ
+    if region.damping > 0:
+        e = complex(
+            math.cos(math.pi - region.sector_angle), math.sin(math.pi - region.sector_angle)
+        )
+        P = _compose(p0, 0.0, e)
+        Q = _compose(q, 0.0, e)
+        F = np.polymul(P, np.conj(Q)).imag
+        rho = _real_roots(F, nonnegative=True)
+        cands += _candidates_on_curve(p0, q, rho * e)
+    # frequency circle s = ω z, |z| = 1: P(ωz) Q(ω/z) − P(ω/z) Q(ωz) = 0, times z^n
+    if math.isfinite(region.frequency):
+        om = region.frequency
+        n = max(len(p0), len(q)) - 1
+        Pz = np.array([c * om ** (len(p0) - 1 - k) for k, c in enumerate(p0)])  # P(ω z)
+        Qz = np.array([c * om ** (len(q) - 1 - k) for k, c in enumerate(q)])
+        # z^n P(ω/z) has the reversed coefficient list (padded to degree n)
+        Pr = np.concatenate([np.zeros(n + 1 - len(Pz)), Pz])[::-1]
+        Qr = np.concatenate([np.zeros(n + 1 - len(Qz)), Qz])[::-1]
+        G = np.polysub(np.polymul(Pz, Qr), np.polymul(Pr, Qz))
+        G = np.trim_zeros(G, "f")
+        if G.size > 1 and np.max(np.abs(G)) > 0:
+            z = np.roots(G / np.max(np.abs(G)))
+            on_circle = z[np.abs(np.abs(z) - 1.0) <= _ROOT_TOL]
+            cands += _candidates_on_curve(p0, q, om * on_circle / np.abs(on_circle))
+        # real crossings of the circle, computed directly (exact, no root finding)
+        cands += _candidates_on_curve(p0, q, np.array([-om, om], dtype=complex))
+    # real crossings of the decay line and of the origin, computed directly
+    cands += _candidates_on_curve(p0, q, np.array([-region.decay, 0.0], dtype=complex))
+    return cands
+
+
+def _affine_charpoly(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``p₀, q`` with ``det(sI − A₀ − dM) = p₀(s) + d q(s)`` (M of rank one)."""
+    p0 = np.real(np.poly(A0))
+    nA, nM = np.linalg.norm(A0), np.linalg.norm(M)
+    c = nA / nM if nM > 0 else 1.0  # exact for any c (affine in d); c balances round-off
+    q = (np.real(np.poly(A0 + c * M)) - p0) / c
+    return p0, q
+
+
+def feasible_damping_intervals(
+    A0: ArrayLike,
+    M: ArrayLike,
+    region: PoleRegion,
+    d_range: tuple[float, float] = DEFAULT_DAMPING_RANGE,
+) -> list[tuple[float, float]]:
+    """Every interval of ``d`` in ``d_range`` where ``A₀ + d M`` has its poles in ``region``.
+
+    Parameters
+    ----------
+    A0, M
+        ``(n, n)`` matrices, ``M`` of rank one (as for the synthetic damping).
+    region
+        Pole region.
+    d_range
+        Closed search range ``(d_lo, d_hi)``.
+
+    Returns
+    -------
+    list of (float, float)
+        Disjoint closed intervals in increasing order (possibly empty). Endpoints
+        inside the search range are exact boundary values (a pole on the region
+        boundary), up to polynomial root-finding round-off.
+    """
+    A0 = np.asarray(A0, dtype=float)
+    M = np.asarray(M, dtype=float)
+    lo, hi = _check_range(d_range)
+    if np.linalg.matrix_rank(M) > 1:
+        raise ParameterError("M must have rank one for the exact boundary method")
+    p0, q = _affine_charpoly(A0, M)
+    cands = [c for c in _boundary_candidates(p0, q, region) if lo < c < hi]
+    grid = np.unique(np.array([lo, *cands, hi]))
+    intervals: list[tuple[float, float]] = []
+    for a, b in itertools.pairwise(grid):
+        mid = 0.5 * (a + b)
+        if region.contains(np.linalg.eigvals(A0 + mid * M)):
+            if intervals and intervals[-1][1] == a:
+                intervals[-1] = (intervals[-1][0], float(b))
+            else:
+                intervals.append((float(a), float(b)))
+    return intervals
+
+
+def _check_range(d_range: tuple[float, float]) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in d_range)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"d_range = {d_range!r} is not allowed; allowed: (d_lo, d_hi) with 0 <= d_lo < d_hi"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise ParameterError(
+            f"d_range = ({lo!r}, {hi!r}) N m s/rad is not allowed; "
+            "allowed: finite, 0 <= d_lo < d_hi"
+        )
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class DampingResult:
+    """Optimal synthetic damping at one speed.
+
+    Attributes
+    ----------
+    speed : float
+        Forward speed [m/s].
+    damping : float
+        Smallest feasible synthetic viscous friction at the hand wheel [N m s/rad]
+        (just inside the region); when no ``d`` is feasible, the ``d`` that maximises
+        the margin to the region.
+    feasible : bool
+        Whether any ``d`` in the search range puts every pole in the region.
+    intervals : tuple of (float, float)
+        Every feasible interval in the search range.
+    margin : float
+        Region margin of the poles at ``damping`` [1/s] (> 0 inside).
+    poles : numpy.ndarray
+        Closed-loop poles at ``damping``, least stable first.
+    K : numpy.ndarray
+        Emulation gain at ``damping``, ``u = −K x``.
+    """
+
+    speed: float
+    damping: float
+    feasible: bool
+    intervals: tuple[tuple[float, float], ...]
+    margin: float
+    poles: ComplexArray
+    K: FloatArray
+
+
+@dataclass(frozen=True)
+class DampingSchedule:
+    """Optimal damping ``d*(v)`` over a speed grid (see :func:`damping_schedule`).
+
+    Attributes
+    ----------
+    speeds : numpy.ndarray
+        Speed grid [m/s], shape ``(N,)``.
+    damping : numpy.ndarray
+        ``d*`` at each speed [N m s/rad], shape ``(N,)``.
+    feasible : numpy.ndarray
+        Boolean, shape ``(N,)``.
+    margin : numpy.ndarray
+        Region margin at ``d*`` [1/s], shape ``(N,)``.
+    K : numpy.ndarray
+        Gains, shape ``(N, n)``.
+    poles : numpy.ndarray
+        Closed-loop poles, shape ``(N, n)``.
+    intervals : tuple
+        Feasible intervals at each speed.
+    region : PoleRegion
+        The region the schedule was designed for.
+    d_range : tuple of float
+        Search range [N m s/rad].
+    """
+
+    speeds: FloatArray
+    damping: FloatArray
+    feasible: NDArray[np.bool_]
+    margin: FloatArray
+    K: FloatArray
+    poles: ComplexArray
+    intervals: tuple[tuple[tuple[float, float], ...], ...]
+    region: PoleRegion
+    d_range: tuple[float, float]
+
+    def __len__(self) -> int:
+        return int(self.speeds.shape[0])
+
+    def __getitem__(self, k: int) -> DampingResult:
+        return DampingResult(
+            speed=float(self.speeds[k]),
+            damping=float(self.damping[k]),
+            feasible=bool(self.feasible[k]),
+            intervals=self.intervals[k],
+            margin=float(self.margin[k]),
+            poles=self.poles[k],
+            K=self.K[k],
+        )
+
+    def at(self, speed: float | ArrayLike) -> FloatArray:
+        """Damping linearly interpolated in speed, clamped to the grid's range [N m s/rad]."""
+        v = np.asarray(speed, dtype=float)
+        return np.asarray(np.interp(v, self.speeds, self.damping), dtype=float)
+
+
+def emulation_closed_loop_family(
+    params: Parameters,
+    speeds: ArrayLike,
+    *,
+    full: bool = False,
+    C_F_hat: float | None = None,
+    back_emf_compensation: bool = True,
+    convention: str = "iso",
+    plant_params: Parameters | Sequence[Parameters] | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Affine closed-loop family of the emulation loop at many speeds.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A0, M, B_u, K0, K1)``: ``A_cl(d) = A0 + d M`` with ``A0 = A − B_u K0``,
+        ``M = −B_u K1`` (shapes ``(N, n, n)``), the plant's voltage input column
+        ``B_u`` ``(N, n)``, the gain at ``d = 0`` and its derivative in ``d``
+        ``(N, n)``. ``plant_params`` lets the plant differ from the controller's
+        parameters (robustness studies); by default they are the same.
+    """
+    v = validate_speeds(speeds)
+    plant = linearize_sweep(
+        "sbw-full" if full else "sbw",
+        v,
+        params if plant_params is None else plant_params,
+        convention=convention,
+    )
+    kw = dict(
+        C_F_hat=C_F_hat,
+        back_emf_compensation=back_emf_compensation,
+        convention=convention,
+        full=full,
+    )
+    K0 = emulation_gains(params, v, 0.0, **kw)  # type: ignore[arg-type]
+    K1 = emulation_gains(params, v, 1.0, **kw) - K0  # type: ignore[arg-type]
+    Bu = plant.B[:, :, plant.inputs.index("u")]
+    A0 = plant.A - Bu[:, :, None] * K0[:, None, :]
+    M = -Bu[:, :, None] * K1[:, None, :]
+    return A0, M, Bu, K0, K1
+
+
+def _best_margin(A0: FloatArray, M: FloatArray, region: PoleRegion, lo: float, hi: float) -> float:
+    grid = np.linspace(lo, hi, 201)
+    margins = np.array([region.margin(np.linalg.eigvals(A0 + d * M)) for d in grid])
+    k = int(np.argmax(margins))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    if b <= a:
+        return float(grid[k])
+    res = minimize_scalar(
+        lambda d: -region.margin(np.linalg.eigvals(A0 + d * M)),
+        bounds=(a, b),
+        method="bounded",
+        options={"xatol": 1e-9 * max(1.0, hi)},
+    )
+    d_best = float(res.x)
+    return d_best if -res.fun >= margins[k] else float(grid[k])
+
+
+def _solve_one(
+    A0: FloatArray, M: FloatArray, region: PoleRegion, lo: float, hi: float
+) -> tuple[float, bool, tuple[tuple[float, float], ...]]:
+    intervals = tuple(feasible_damping_intervals(A0, M, region, (lo, hi)))
+    if not intervals:
+        return _best_margin(A0, M, region, lo, hi), False, intervals
+    a, b = intervals[0]
+    if a == lo and region.contains(np.linalg.eigvals(A0 + lo * M)):
+        return lo, True, intervals
+    return _polish_lower_end(A0, M, region, a, b), True, intervals
+
+
+def _polish_lower_end(
+    A0: FloatArray, M: FloatArray, region: PoleRegion, a: float, b: float
+) -> float:
+    """Smallest ``d`` just inside the region at the lower end ``a`` of ``[a, b]``.
+
+    ``a`` is an exact boundary value up to root-finding round-off, so a step of
+    ``1e-9 a`` normally lands inside; if round-off put ``a`` slightly too high or too
+    low, the flip point is located to ``1e-12`` relative between a point known to be
+    outside and the interval's midpoint (known inside).
+    """
+
+    def inside(d: float) -> bool:
+        return region.contains(np.linalg.eigvals(A0 + d * M))
+
+    scale = max(1.0, abs(a))
+    d = a + _SAFETY * scale
+    if inside(d) and not inside(a - 1e3 * _SAFETY * scale):
+        return d
+    outside_pt = a - 1e-3 * scale
+    inside_pt = 0.5 * (a + b)
+    if inside(outside_pt) or not inside(inside_pt):
+        return inside_pt if inside(inside_pt) else d
+    while inside_pt - outside_pt > 1e-12 * scale:
+        mid = 0.5 * (outside_pt + inside_pt)
+        if inside(mid):
+            inside_pt = mid
+        else:
+            outside_pt = mid
+    return inside_pt
+
+
+def damping_schedule(
+    params: Parameters,
+    speeds: ArrayLike,
+    region: PoleRegion | None = None,
+    *,
+    d_range: tuple[float, float] = DEFAULT_DAMPING_RANGE,
+    full: bool = False,
+    C_F_hat: float | None = None,
+    back_emf_compensation: bool = True,
+    convention: str = "iso",
+) -> DampingSchedule:
+    """Smallest synthetic damping putting the emulation loop's poles in a region, per speed.
+
+    Parameters
+    ----------
+    params
+        Machine parameters (plant and controller).
+    speeds
+        Speed grid [m/s], shape ``(N,)``.
+    region
+        Pole region; plain stability (``Re s < 0``) when omitted.
+    d_range
+        Search range of the damping at the hand wheel [N m s/rad].
+    full
+        Design on the ``sbw-full`` plant (with the winding inductance).
+    C_F_hat, back_emf_compensation, convention
+        As for :func:`~rwsteer.design.emulation_gains`.
+
+    Returns
+    -------
+    DampingSchedule
+        ``d*(v)``, feasibility, every feasible interval, gains and poles.
+    """
+    region = PoleRegion() if region is None else region
+    if not isinstance(region, PoleRegion):
+        raise ParameterError(f"region must be a PoleRegion, got {type(region).__name__}")
+    lo, hi = _check_range(d_range)
+    v = validate_speeds(speeds)
+    A0, M, _, K0, K1 = emulation_closed_loop_family(
+        params,
+        v,
+        full=full,
+        C_F_hat=C_F_hat,
+        back_emf_compensation=back_emf_compensation,
+        convention=convention,
+    )
+    n = v.shape[0]
+    d = np.empty(n)
+    feas = np.empty(n, dtype=bool)
+    ints: list[tuple[tuple[float, float], ...]] = []
+    for k in range(n):
+        d[k], feas[k], iv = _solve_one(A0[k], M[k], region, lo, hi)
+        ints.append(iv)
+    Acl = A0 + d[:, None, None] * M
+    poles = sorted_poles(np.linalg.eigvals(Acl))
+    margin = np.array([region.margin(p) for p in poles])
+    return DampingSchedule(
+        speeds=v,
+        damping=d,
+        feasible=feas,
+        margin=margin,
+        K=K0 + d[:, None] * K1,
+        poles=poles,
+        intervals=tuple(ints),
+        region=region,
+        d_range=(lo, hi),
+    )
+
+
+def optimal_damping(
+    params: Parameters,
+    speed: float,
+    region: PoleRegion | None = None,
+    *,
+    d_range: tuple[float, float] = DEFAULT_DAMPING_RANGE,
+    full: bool = False,
+    C_F_hat: float | None = None,
+    back_emf_compensation: bool = True,
+    convention: str = "iso",
+) -> DampingResult:
+    """Optimal synthetic damping at one speed (see :func:`damping_schedule`).
+
+    Examples
+    --------
+    >>> from rwsteer.models import Parameters
+    >>> from rwsteer.design import PoleRegion, optimal_damping
+    >>> res = optimal_damping(Parameters.reference(), 20.0, PoleRegion(decay=0.1))
+    >>> res.feasible, res.margin >= 0
+    (True, True)
+    """
+    return damping_schedule(
+        params,
+        [speed],
+        region,
+        d_range=d_range,
+        full=full,
+        C_F_hat=C_F_hat,
+        back_emf_compensation=back_emf_compensation,
+        convention=convention,
+    )[0]
