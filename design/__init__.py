@@ -18,10 +18,11 @@ from .emulation import (
     emulation_gains,
     emulation_voltage_expression,
 )
-from .regions import PoleRegion, parse_region
+from .regions import DEFAULT_REGION, PoleRegion, parse_region
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
+    "DEFAULT_REGION",
     "DampingResult",
     "DampingSchedule",
     "PoleRegion",

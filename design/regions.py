@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..models.parameters import ParameterError
 
-__all__ = ["PoleRegion", "parse_region"]
+__all__ = ["DEFAULT_REGION", "PoleRegion", "parse_region"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -156,6 +156,12 @@ class PoleRegion:
             parts.append(f"|s| <= {self.frequency:g} rad/s")
         return ", ".join(parts)
 
+
+DEFAULT_REGION = PoleRegion(decay=0.2, damping=0.2)
+"""Default design region: every mode decays with a time constant of at most 5 s and has
+a damping ratio of at least 0.2 (a step overshoot of at most about 53 %). On the
+reference machine the emulation law reaches it with synthetic damping from 0.14
+N m s/rad at 2 m/s to 14 N m s/rad at 40 m/s."""
 
 _REGION_KEYS = ("decay", "damping", "frequency")
 

@@ -15,6 +15,14 @@ __all__ = ["TARGETS", "register"]
 
 TARGETS: Final[dict[str, tuple[str, str]]] = {
     "fig2": ("rwsteer.studies.fig2", "free-control pole maps of the paper's Fig. 2a-e"),
+    "fig4": (
+        "rwsteer.studies.fig4",
+        "emulation-loop poles with increasing synthetic damping (Fig. 4)",
+    ),
+    "fig5": (
+        "rwsteer.studies.fig5",
+        "unit hand-wheel torque step, reduced vs full haptic model (Fig. 5)",
+    ),
     "validity": (
         "rwsteer.studies.validity",
         "where the linear single-track model stops being valid (nonlinear tyres)",
