@@ -127,7 +127,8 @@ class LinearModel:
             self.B,
             self.C,
             self.D,
-            name=f"{self.name}@{self.speed:g}",
+            # python-control refuses '.' in system names (it marks subsystem signals)
+            name=f"{self.name}@{self.speed:g}m/s".replace(".", "p"),
             states=list(self.states),
             inputs=list(self.inputs),
             outputs=list(self.outputs),

@@ -1,8 +1,9 @@
 """``rwsteer reproduce TARGET``: regenerate the paper's figures and checks.
 
 Each target is a module of :mod:`rwsteer.studies` exposing
-``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when
-their target is run, so ``rwsteer --help`` stays fast.
+``add_arguments(parser)`` and ``run(args) -> int``. The modules are imported when
+the parser is built (their options are part of ``--help``); none of them imports
+matplotlib at module level, so that stays cheap.
 """
 
 from __future__ import annotations
