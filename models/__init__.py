@@ -3,6 +3,15 @@
 The public API is flat: ``from rwsteer.models import Parameters, linearize``.
 """
 
+from .handling import (
+    Axle,
+    characteristic_speed,
+    critical_speed,
+    front_torque_gradient,
+    lateral_acceleration_gain,
+    understeer_gradient,
+    yaw_rate_gain,
+)
 from .linear import LinearModel, LinearSweep, linearize, linearize_sweep, sorted_poles
 from .parameters import (
     BUILTIN_VEHICLES,
@@ -37,6 +46,7 @@ __all__ = [
     "GRAVITY",
     "STATE_UNITS",
     "SYSTEMS",
+    "Axle",
     "Convention",
     "LinearModel",
     "LinearSweep",
@@ -45,8 +55,12 @@ __all__ = [
     "Parameters",
     "SymbolicSystem",
     "SystemName",
+    "characteristic_speed",
     "check_convention",
     "check_system",
+    "critical_speed",
+    "front_torque_gradient",
+    "lateral_acceleration_gain",
     "linearize",
     "linearize_sweep",
     "load_vehicle",
@@ -54,7 +68,9 @@ __all__ = [
     "rear_steer_sign",
     "sorted_poles",
     "symbolic_system",
+    "understeer_gradient",
     "validate_speed",
     "validate_speeds",
     "vehicle_sources",
+    "yaw_rate_gain",
 ]

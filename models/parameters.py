@@ -99,18 +99,20 @@ def _p(
     lower_inclusive: bool = False,
     upper: float = math.inf,
     upper_inclusive: bool = False,
-) -> Any:
-    """Dataclass field carrying its unit, meaning and admissible range as metadata."""
-    return field(
-        metadata={
-            "unit": unit,
-            "description": description,
-            "lower": lower,
-            "lower_inclusive": lower_inclusive,
-            "upper": upper,
-            "upper_inclusive": upper_inclusive,
-        }
-    )
+) -> dict[str, Any]:
+    """Field metadata: unit, meaning and admissible range (used for validation and docs).
+
+    Fields are declared as ``field(metadata=_p(...))`` so that type checkers see them
+    as required (no default).
+    """
+    return {
+        "unit": unit,
+        "description": description,
+        "lower": lower,
+        "lower_inclusive": lower_inclusive,
+        "upper": upper,
+        "upper_inclusive": upper_inclusive,
+    }
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -124,44 +126,66 @@ class Parameters:
     """
 
     # --- chassis (single-track model) ---
-    m: float = _p("kg", "vehicle mass")
-    I_z: float = _p("kg m^2", "yaw moment of inertia about the centre of gravity")
-    a: float = _p("m", "distance from the centre of gravity to the front axle")
-    b: float = _p("m", "distance from the centre of gravity to the rear axle")
-    C_F: float = _p("N/rad", "front axle cornering stiffness (both tyres)")
-    C_R: float = _p("N/rad", "rear axle cornering stiffness (both tyres)")
-    t: float = _p("m", "pneumatic trail of the steered axle")
+    m: float = field(metadata=_p("kg", "vehicle mass"))
+    I_z: float = field(metadata=_p("kg m^2", "yaw moment of inertia about the centre of gravity"))
+    a: float = field(metadata=_p("m", "distance from the centre of gravity to the front axle"))
+    b: float = field(metadata=_p("m", "distance from the centre of gravity to the rear axle"))
+    C_F: float = field(metadata=_p("N/rad", "front axle cornering stiffness (both tyres)"))
+    C_R: float = field(metadata=_p("N/rad", "rear axle cornering stiffness (both tyres)"))
+    t: float = field(metadata=_p("m", "pneumatic trail of the steered axle"))
     # --- saturating tyre for the nonlinear single-track model (magic formula) ---
-    mu: float = _p("1", "peak tyre-road friction coefficient of the magic-formula tyre")
-    C_mf: float = _p("1", "magic-formula shape factor C (1 < C < 2 gives a force peak)", upper=2.0)
-    E_mf: float = _p(
-        "1",
-        "magic-formula curvature factor E",
-        lower=-math.inf,
-        upper=1.0,
-        upper_inclusive=True,
+    mu: float = field(
+        metadata=_p("1", "peak tyre-road friction coefficient of the magic-formula tyre")
+    )
+    C_mf: float = field(
+        metadata=_p("1", "magic-formula shape factor C (1 < C < 2 gives a force peak)", upper=2.0)
+    )
+    E_mf: float = field(
+        metadata=_p(
+            "1",
+            "magic-formula curvature factor E",
+            lower=-math.inf,
+            upper=1.0,
+            upper_inclusive=True,
+        )
     )
     # --- steering column ---
-    i_S: float = _p("1", "steering angle ratio: hand-wheel angle / road-wheel angle")
-    i_ST: float = _p(
-        "1", "steering torque ratio: kingpin aligning moment / torque felt at the hand wheel"
+    i_S: float = field(
+        metadata=_p("1", "steering angle ratio: hand-wheel angle / road-wheel angle")
     )
-    J_S: float = _p("kg m^2", "hand wheel and column inertia about the hand-wheel axis")
-    d_S: float = _p("N m s/rad", "hand wheel and column viscous friction", lower_inclusive=True)
+    i_ST: float = field(
+        metadata=_p(
+            "1", "steering torque ratio: kingpin aligning moment / torque felt at the hand wheel"
+        )
+    )
+    J_S: float = field(
+        metadata=_p("kg m^2", "hand wheel and column inertia about the hand-wheel axis")
+    )
+    d_S: float = field(
+        metadata=_p("N m s/rad", "hand wheel and column viscous friction", lower_inclusive=True)
+    )
     # --- haptic BLDC unit ---
-    R: float = _p("ohm", "motor winding resistance")
-    L: float = _p("H", "motor winding inductance")
-    K_M: float = _p("N m/A", "motor torque constant")
-    K_B: float = _p("V s/rad", "motor back-EMF constant")
-    J_H: float = _p("kg m^2", "rotor inertia of the haptic motor (motor shaft)")
-    K_F: float = _p(
-        "N m s/rad", "viscous friction of the haptic unit at the motor shaft", lower_inclusive=True
+    R: float = field(metadata=_p("ohm", "motor winding resistance"))
+    L: float = field(metadata=_p("H", "motor winding inductance"))
+    K_M: float = field(metadata=_p("N m/A", "motor torque constant"))
+    K_B: float = field(metadata=_p("V s/rad", "motor back-EMF constant"))
+    J_H: float = field(metadata=_p("kg m^2", "rotor inertia of the haptic motor (motor shaft)"))
+    K_F: float = field(
+        metadata=_p(
+            "N m s/rad",
+            "viscous friction of the haptic unit at the motor shaft",
+            lower_inclusive=True,
+        )
     )
-    i_H: float = _p("1", "belt ratio of the haptic unit: motor angle / hand-wheel angle")
-    i_M: float = _p(
-        "1", "force-feedback ratio: virtual kingpin moment / torque felt at the hand wheel"
+    i_H: float = field(
+        metadata=_p("1", "belt ratio of the haptic unit: motor angle / hand-wheel angle")
     )
-    U_max: float = _p("V", "supply voltage, the admissible motor voltage magnitude")
+    i_M: float = field(
+        metadata=_p(
+            "1", "force-feedback ratio: virtual kingpin moment / torque felt at the hand wheel"
+        )
+    )
+    U_max: float = field(metadata=_p("V", "supply voltage, the admissible motor voltage magnitude"))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
