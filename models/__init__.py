@@ -13,6 +13,16 @@ from .handling import (
     yaw_rate_gain,
 )
 from .linear import LinearModel, LinearSweep, linearize, linearize_sweep, sorted_poles
+from .nonlinear import (
+    SteadyState,
+    SteadyStateError,
+    linearize_nonlinear,
+    magic_formula,
+    nonlinear_system,
+    steady_state,
+    steady_state_for_lateral_acceleration,
+    tyre_force,
+)
 from .parameters import (
     BUILTIN_VEHICLES,
     DEFAULT_VEHICLE,
@@ -25,6 +35,12 @@ from .parameters import (
     validate_speed,
     validate_speeds,
     vehicle_sources,
+)
+from .stability import (
+    OnsetResult,
+    minimum_column_damping,
+    onset_speed,
+    spectral_abscissa,
 )
 from .symbolic import (
     CONVENTIONS,
@@ -50,9 +66,12 @@ __all__ = [
     "Convention",
     "LinearModel",
     "LinearSweep",
+    "OnsetResult",
     "ParameterError",
     "ParameterSpec",
     "Parameters",
+    "SteadyState",
+    "SteadyStateError",
     "SymbolicSystem",
     "SystemName",
     "characteristic_speed",
@@ -62,12 +81,21 @@ __all__ = [
     "front_torque_gradient",
     "lateral_acceleration_gain",
     "linearize",
+    "linearize_nonlinear",
     "linearize_sweep",
     "load_vehicle",
+    "magic_formula",
+    "minimum_column_damping",
+    "nonlinear_system",
+    "onset_speed",
     "parameter_specs",
     "rear_steer_sign",
     "sorted_poles",
+    "spectral_abscissa",
+    "steady_state",
+    "steady_state_for_lateral_acceleration",
     "symbolic_system",
+    "tyre_force",
     "understeer_gradient",
     "validate_speed",
     "validate_speeds",

@@ -1,0 +1,319 @@
+"""Validity study: files, claims table, CLI semantics and independent numbers."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from rwsteer.cli import main
+from rwsteer.models import GRAVITY, ParameterError, Parameters
+from rwsteer.models.nonlinear import linear_steady_state, steady_state
+from rwsteer.studies.validity import ValidityResult, validity_study
+
+SPEEDS = (5.0, 20.0)
+STEPS = 81
+
+STEADY_COLUMNS = [
+    "steered_axle",
+    "speed_mps",
+    "delta_deg",
+    "a_y_g",
+    "a_y_lin_g",
+    "alpha_F_deg",
+    "alpha_R_deg",
+    "alpha_F_lin_deg",
+    "alpha_R_lin_deg",
+    "beta_deg",
+    "r_radps",
+    "F_F_N",
+    "F_R_N",
+    "a_y_error_pct",
+    "force_error_F_pct",
+    "force_error_R_pct",
+]
+THRESHOLD_COLUMNS = [
+    "steered_axle",
+    "speed_mps",
+    "metric",
+    "tolerance_pct",
+    "reached",
+    "delta_deg",
+    "a_y_g",
+    "alpha_F_deg",
+    "alpha_R_deg",
+    "slip_deg",
+]
+CLAIM_IDS = [
+    f"V{n}.{metric}.{what}"
+    for n in (1, 2)
+    for metric in ("ay", "force")
+    for what in ("region", "ay", "slip")
+]
+
+# CSV numbers carry 12 significant digits: 1e-10 relative covers the rounding of a
+# product of a few of them.
+RTOL_CSV = 1e-10
+
+
+@pytest.fixture(scope="module")
+def study() -> ValidityResult:
+    return validity_study(Parameters.reference(), SPEEDS, steps=STEPS)
+
+
+@pytest.fixture(scope="module")
+def written(study: ValidityResult, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("validity")
+    study.write(out)
+    return out
+
+
+def _rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+        return list(reader.fieldnames or []), rows
+
+
+def _mf(P: Parameters, axle: str, alpha: float) -> float:
+    """Magic formula, written out independently of the package."""
+    Fz = P.m * GRAVITY * (P.b if axle == "front" else P.a) / P.l
+    D = P.mu * Fz
+    B = (P.C_F if axle == "front" else P.C_R) / (P.C_mf * D)
+    x = B * alpha
+    return D * math.sin(P.C_mf * math.atan(x - P.E_mf * (x - math.atan(x))))
+
+
+# ------------------------------------------------------------------ files
+def test_files_exist_and_parse(written: Path) -> None:
+    names = {p.name for p in written.iterdir()}
+    expected = {
+        "steady_states.csv",
+        "thresholds.csv",
+        "claims.csv",
+        "claims.md",
+        "parameters.json",
+        "summary.txt",
+        "validity.png",
+        "validity.svg",
+        "tyre.png",
+        "tyre.svg",
+    }
+    assert expected <= names
+    assert not [n for n in names if n.endswith(".partial")]
+    for stem in ("validity", "tyre"):
+        assert (written / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        root = ET.parse(written / f"{stem}.svg").getroot()
+        assert root.tag.endswith("svg")
+    header, rows = _rows(written / "steady_states.csv")
+    assert header == STEADY_COLUMNS
+    assert rows
+    for row in rows:
+        assert row["steered_axle"] in ("front", "rear")
+        assert all(math.isfinite(float(row[c])) for c in STEADY_COLUMNS[1:])
+    header, rows = _rows(written / "thresholds.csv")
+    assert header == THRESHOLD_COLUMNS
+    # 2 axles x 2 speeds x 2 metrics x 2 tolerances.
+    assert len(rows) == 16
+    doc = json.loads((written / "parameters.json").read_text(encoding="utf-8"))
+    assert doc["parameters"] == Parameters.reference().as_dict()
+    assert doc["claim"] == {"a_y_g": 0.4, "slip_deg": 5.0}
+    md = (written / "claims.md").read_text(encoding="utf-8")
+    assert md.startswith("| id | statement |")
+
+
+def test_figures_mark_the_claim_lines(written: Path) -> None:
+    svg = (written / "validity.svg").read_text(encoding="utf-8")
+    for text in ("paper: 0.4 g", "paper: 5°", "[g]", "[deg]", "[%]"):
+        assert text in svg
+    tyre = (written / "tyre.svg").read_text(encoding="utf-8")
+    assert "paper: 5°" in tyre
+    assert "slip angle α [deg]" in tyre
+
+
+# ------------------------------------------------------------------ claims
+def test_claims_table_has_the_expected_statements(written: Path, study: ValidityResult) -> None:
+    header, rows = _rows(written / "claims.csv")
+    assert header == ["id", "statement", "evidence", "criterion", "verdict"]
+    assert [r["id"] for r in rows] == CLAIM_IDS
+    for r in rows:
+        assert r["verdict"] in ("PASS", "FAIL")
+        assert ("0.4 g" in r["statement"]) or ("5 deg" in r["statement"])
+    # The verdicts follow from the thresholds file (recomputed here).
+    _, th = _rows(written / "thresholds.csv")
+    verdict = {r["id"]: r["verdict"] == "PASS" for r in rows}
+    for n, tol in ((1, "5"), (2, "10")):
+        for metric, tag in (("a_y", "ay"), ("axle_force", "force")):
+            hits = [
+                t
+                for t in th
+                if t["metric"] == metric and t["tolerance_pct"] == tol and t["reached"] == "yes"
+            ]
+            if not hits:
+                continue
+            assert verdict[f"V{n}.{tag}.ay"] == (min(float(t["a_y_g"]) for t in hits) >= 0.4)
+            assert verdict[f"V{n}.{tag}.slip"] == (min(float(t["slip_deg"]) for t in hits) >= 5.0)
+    assert [c.id for c in study.claims()] == CLAIM_IDS
+
+
+def test_region_maximum_brackets_the_grid(study: ValidityResult) -> None:
+    for metric in ("a_y", "axle_force"):
+        worst, _, _ = study.region_max_error(metric)
+        err = study.error(metric)
+        inside = (study.a_y / GRAVITY < 0.4) & (study.slip_deg < 5.0) & np.isfinite(err)
+        # At least the largest grid point inside the region, at most the first outside.
+        assert worst >= float(np.max(err[inside])) - 1e-15
+        first_out = []
+        for i in range(len(study.axles)):
+            for j in range(study.speeds.size):
+                k = int(np.argmin(inside[i, j]))  # first False along the sweep
+                if not inside[i, j, k]:
+                    first_out.append(float(err[i, j, k]))
+        assert worst <= max(first_out) + 1e-15
+
+
+# ------------------------------------------------------------------ numbers
+def test_linear_lateral_acceleration_matches_closed_form(written: Path) -> None:
+    P = Parameters.reference()
+    _, rows = _rows(written / "steady_states.csv")
+    for row in rows:
+        v = float(row["speed_mps"])
+        delta = math.radians(float(row["delta_deg"]))
+        # a_y / δ_F = v² / (l + K v²) with K = m (b C_R − a C_F)/(l C_F C_R) [s²/m];
+        # steering the rear axle flips the sign (the sweep steers δ_R < 0 to turn left).
+        K = P.m * (P.b * P.C_R - P.a * P.C_F) / (P.l * P.C_F * P.C_R)
+        gain = v * v / (P.l + K * v * v)
+        sign = 1.0 if row["steered_axle"] == "front" else -1.0
+        expected_g = sign * gain * delta / GRAVITY
+        assert float(row["a_y_lin_g"]) == pytest.approx(expected_g, rel=RTOL_CSV)
+        assert float(row["a_y_lin_g"]) > 0.0
+
+
+def test_nonlinear_rows_satisfy_the_steady_state_balances(written: Path) -> None:
+    P = Parameters.reference()
+    _, rows = _rows(written / "steady_states.csv")
+    for row in rows:
+        a_y = float(row["a_y_g"]) * GRAVITY
+        v = float(row["speed_mps"])
+        # The unsteered axle carries F = m a_y (b or a)/l and sits on its magic formula.
+        if row["steered_axle"] == "front":
+            alpha, axle, lever = math.radians(float(row["alpha_R_deg"])), "rear", P.a
+        else:
+            alpha, axle, lever = math.radians(float(row["alpha_F_deg"])), "front", P.b
+        balance = P.m * a_y * lever / P.l
+        assert _mf(P, axle, alpha) == pytest.approx(balance, rel=1e-8)
+        # a_y = v r in a steady state.
+        assert a_y == pytest.approx(v * float(row["r_radps"]), rel=1e-9)
+
+
+def test_small_steering_agrees_with_the_linear_model(study: ValidityResult) -> None:
+    # First sweep point: δ ≤ 45°/81 ≈ 0.56°, deviations are O(δ²) ~ 1e-4 relative.
+    assert float(np.max(study.ay_error[:, :, 0])) < 1e-3
+
+
+def test_thresholds_agree_with_independent_solves(study: ValidityResult) -> None:
+    P = study.params
+    for t in study.thresholds:
+        if not t.reached or t.metric != "a_y":
+            continue
+        key = "delta_F" if t.axle == "front" else "delta_R"
+        delta = math.radians(t.delta_deg)
+        nl = steady_state(P, t.speed, **{key: delta})
+        lin = linear_steady_state(P, t.speed, **{key: delta})
+        err = abs(lin.a_y - nl.a_y) / abs(nl.a_y)
+        # Linear interpolation on the 81-point grid: the error curve's curvature over
+        # one step moves the crossing by well under 10 % of the tolerance.
+        assert err == pytest.approx(t.tolerance, rel=0.1)
+        assert nl.a_y_g == pytest.approx(t.a_y_g, rel=0.02)
+
+
+def test_tyre_thresholds_match_the_magic_formula(study: ValidityResult) -> None:
+    # The linear tyre's error |C α − F| / F reaches a tolerance at a slip that depends on
+    # the tyre only; solve it here with brentq and compare with the axle that binds.
+    P = study.params
+
+    def slip_at(axle: str, tol: float) -> float:
+        Ca = P.C_F if axle == "front" else P.C_R
+
+        def g(a: float) -> float:
+            return (Ca * a - _mf(P, axle, a)) / _mf(P, axle, a) - tol
+
+        return math.degrees(brentq(g, 1e-6, 0.5, xtol=1e-14))
+
+    for t in study.thresholds:
+        if t.metric != "axle_force":
+            continue
+        assert t.reached
+        sF, sR = slip_at("front", t.tolerance), slip_at("rear", t.tolerance)
+        # The binding axle is at its own threshold slip; the other is below its own.
+        # Linear interpolation in δ on the grid: 2 % of the slip.
+        dF, dR = abs(abs(t.alpha_F_deg) - sF) / sF, abs(abs(t.alpha_R_deg) - sR) / sR
+        assert min(dF, dR) < 0.02
+        assert abs(t.alpha_F_deg) <= sF * 1.02
+        assert abs(t.alpha_R_deg) <= sR * 1.02
+
+
+# ------------------------------------------------------------------ CLI
+def _one_line_error(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("rwsteer: error:")
+    return lines[0]
+
+
+def test_cli_writes_and_refuses_non_empty_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "validity"
+    argv = ["reproduce", "validity", "--out", str(out), "--speed", "11", "--steps", "21"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "V1.ay.ay" in printed
+    assert "claims PASS" in printed
+    assert (out / "claims.csv").is_file()
+    # A second run into the now non-empty folder is refused with status 2, one line.
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    assert main(argv) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "not empty" in line
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    # --force overwrites.
+    assert main([*argv, "--force"]) == 0
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--speed", "-1"], "speed"),
+        (["--steps", "2"], "steps"),
+        (["--max-steer", "100"], "max_steer"),
+        (["--set", "mu=-1"], "mu"),
+    ],
+)
+def test_cli_bad_input_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], match: str
+) -> None:
+    argv = ["reproduce", "validity", "--out", str(tmp_path / "x"), *extra]
+    assert main(argv) == 2
+    assert match in _one_line_error(capsys.readouterr().err)
+
+
+def test_study_validation() -> None:
+    P = Parameters.reference()
+    with pytest.raises(ParameterError, match="axles"):
+        validity_study(P, (11.0,), axles=("middle",))
+    with pytest.raises(ParameterError, match="tolerances"):
+        validity_study(P, (11.0,), tolerances=(1.5,))
+    with pytest.raises(ParameterError, match="steps"):
+        validity_study(P, (11.0,), steps=3)
+    with pytest.raises(ParameterError, match="speed"):
+        validity_study(P, (0.0,))
+    with pytest.raises(ParameterError, match="metric"):
+        validity_study(P, (11.0,), steps=5).error("slip")
