@@ -18,15 +18,31 @@ from .emulation import (
     emulation_gains,
     emulation_voltage_expression,
 )
+from .lmi import (
+    Certificate,
+    CertificateStatus,
+    IntervalCertificate,
+    RobustCertificate,
+    certify,
+    certify_robust,
+    emulation_closed_loop_affine,
+)
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
     "DEFAULT_REGION",
+    "Certificate",
+    "CertificateStatus",
     "DampingResult",
     "DampingSchedule",
+    "IntervalCertificate",
     "PoleRegion",
+    "RobustCertificate",
+    "certify",
+    "certify_robust",
     "damping_schedule",
+    "emulation_closed_loop_affine",
     "emulation_closed_loop_family",
     "emulation_gain",
     "emulation_gain_function",
