@@ -27,18 +27,35 @@ from .lmi import (
     certify_robust,
     emulation_closed_loop_affine,
 )
+from .lqr import (
+    FEEL_Q_SCALE,
+    BrysonMaxima,
+    LqrBatchInfo,
+    RiccatiError,
+    bryson_weights,
+    feel_lqr_design,
+    feel_lqr_weights,
+    lqr,
+    lqr_batch,
+    lqr_design,
+)
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
     "DEFAULT_REGION",
+    "FEEL_Q_SCALE",
+    "BrysonMaxima",
     "Certificate",
     "CertificateStatus",
     "DampingResult",
     "DampingSchedule",
     "IntervalCertificate",
+    "LqrBatchInfo",
     "PoleRegion",
+    "RiccatiError",
     "RobustCertificate",
+    "bryson_weights",
     "certify",
     "certify_robust",
     "damping_schedule",
@@ -49,6 +66,11 @@ __all__ = [
     "emulation_gains",
     "emulation_voltage_expression",
     "feasible_damping_intervals",
+    "feel_lqr_design",
+    "feel_lqr_weights",
+    "lqr",
+    "lqr_batch",
+    "lqr_design",
     "optimal_damping",
     "parse_region",
 ]

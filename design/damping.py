@@ -81,18 +81,18 @@ def _real_roots(coeffs: ArrayLike, *, nonnegative: bool) -> FloatArray:
         return np.zeros(0)
     roots = np.roots(c / scale)
     keep = np.abs(roots.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(roots))
-    r = roots.real[keep]
+    r: FloatArray = roots.real[keep]
     return r[r >= 0] if nonnegative else r
 
 
-def _candidates_on_curve(p0: FloatArray, q: FloatArray, points: ComplexArray) -> list[float]:
+def _candidates_on_curve(p0: FloatArray, q: FloatArray, points: ArrayLike) -> list[float]:
     """Real ``d = −p₀(s)/q(s)`` at boundary points ``s`` (discarding complex ones)."""
     out = []
-    for s in points:
-        qs = np.polyval(q, s)
-        if abs(qs) == 0.0:
+    for s in np.asarray(points, dtype=complex):
+        qs = complex(np.polyval(q, s))
+        if qs == 0.0:
             continue
-        d = -np.polyval(p0, s) / qs
+        d = -complex(np.polyval(p0, s)) / qs
         if abs(d.imag) <= _IMAG_TOL * max(1.0, abs(d.real)):
             out.append(float(d.real))
     return out
@@ -126,10 +126,11 @@ def _boundary_candidates(p0: FloatArray, q: FloatArray, region: PoleRegion) -> l
         # z^n P(ω/z) has the reversed coefficient list (padded to degree n)
         Pr = np.concatenate([np.zeros(n + 1 - len(Pz)), Pz])[::-1]
         Qr = np.concatenate([np.zeros(n + 1 - len(Qz)), Qz])[::-1]
-        G = np.polysub(np.polymul(Pz, Qr), np.polymul(Pr, Qz))
+        G = np.asarray(np.polyadd(np.polymul(Pz, Qr), -np.polymul(Pr, Qz)), dtype=float)
         G = np.trim_zeros(G, "f")
-        if G.size > 1 and np.max(np.abs(G)) > 0:
-            z = np.roots(G / np.max(np.abs(G)))
+        gmax = float(np.max(np.abs(G))) if G.size > 1 else 0.0
+        if gmax > 0.0:
+            z = np.roots(G / gmax)
             on_circle = z[np.abs(np.abs(z) - 1.0) <= _ROOT_TOL]
             cands += _candidates_on_curve(p0, q, om * on_circle / np.abs(on_circle))
         # real crossings of the circle, computed directly (exact, no root finding)

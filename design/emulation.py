@@ -183,7 +183,7 @@ def emulation_gain(
     >>> K.shape
     (4,)
     """
-    return emulation_gains(
+    K: FloatArray = emulation_gains(
         params,
         [speed],
         damping,
@@ -192,3 +192,4 @@ def emulation_gain(
         convention=convention,
         full=full,
     )[0]
+    return K

@@ -165,15 +165,15 @@ class Fig4Result:
             stem = out / f"fig4_v{v:g}"
             written += save_figure(self.plot(k), stem)
             rows = [
-                (f"{d:.12g}", j, f"{z.real:.12g}", f"{z.imag:.12g}")
+                (f"{d:.12g}", str(j), f"{z.real:.12g}", f"{z.imag:.12g}")
                 for i, d in enumerate(self.dampings)
                 for j, z in enumerate(self.poles[k, i])
             ]
             written.append(
                 write_csv(Path(f"{stem}.csv"), ("damping_Nms_per_rad", "pole", "re", "im"), rows)
             )
-        rows = [
-            (f"{v:g}", f"{ds:.12g}", bool(fs), f"{do:.12g}", bool(fo), f"{m:.6g}")
+        summary_rows = [
+            (f"{v:g}", f"{ds:.12g}", str(bool(fs)), f"{do:.12g}", str(bool(fo)), f"{m:.6g}")
             for v, ds, fs, do, fo, m in zip(
                 self.speeds,
                 self.stability.damping,
@@ -195,7 +195,7 @@ class Fig4Result:
                     "region_feasible",
                     "region_margin_per_s",
                 ),
-                rows,
+                summary_rows,
             )
         )
         written += write_claims(out, self.claims())

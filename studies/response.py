@@ -81,13 +81,13 @@ def step_response(
     C_ = np.asarray(C, dtype=float)
     C_ = np.broadcast_to(C_[None] if C_.ndim == 2 else C_, (S, C_.shape[-2], n))
     p = C_.shape[1]
-    D_ = np.asarray(D, dtype=float).reshape(-1)
-    if D_.size == p:
-        D_ = np.broadcast_to(D_, (S, p))
-    elif D_.size == S * p:
-        D_ = D_.reshape(S, p)
+    D_flat = np.asarray(D, dtype=float).reshape(-1)
+    if D_flat.size == p:
+        D_ = np.broadcast_to(D_flat, (S, p))
+    elif D_flat.size == S * p:
+        D_ = D_flat.reshape(S, p)
     else:
-        raise ParameterError(f"D has {D_.size} entries; expected {p} or {S * p}")
+        raise ParameterError(f"D has {D_flat.size} entries; expected {p} or {S * p}")
     if not (np.all(np.isfinite(A_)) and np.all(np.isfinite(B_))):
         raise ParameterError("A and B must be finite")
     h = t_final / n_steps

@@ -176,9 +176,9 @@ def test_reference_is_frozen_and_keyword_only() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.m = 1.0  # type: ignore[misc]
     with pytest.raises(TypeError):
-        Parameters(*p.as_vector())
+        Parameters(*p.as_vector())  # type: ignore[call-arg]
     with pytest.raises(TypeError):
-        Parameters(m=16000.0)  # every field is required
+        Parameters(m=16000.0)  # type: ignore[call-arg]  # every field is required
 
 
 def test_reference_values_and_derived_quantities() -> None:

@@ -256,8 +256,11 @@ def _load_subcommands() -> None:
     """Import the study/design modules that register extra subcommands."""
     if _REGISTRY:
         return
+    from rwsteer import cli_design
     from rwsteer.studies import cli_commands
 
+    _REGISTRY.append(cli_design.register)
+    _REGISTRY.append(cli_design.register_certify)
     _REGISTRY.extend(cli_commands())
 
 
