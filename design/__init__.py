@@ -1,7 +1,12 @@
 """Designs: state-feedback gains ``u = −K x`` for the steer-by-wire plant.
 
 The public API is flat: ``from rwsteer.design import emulation_gain, PoleRegion``.
+
+The LMI certificate names (``certify``, ``certify_robust``, ...) are imported on first
+use, so that importing the package does not pay for importing cvxpy.
 """
+
+from typing import TYPE_CHECKING, Any
 
 from .damping import (
     DEFAULT_DAMPING_RANGE,
@@ -13,19 +18,11 @@ from .damping import (
     optimal_damping,
 )
 from .emulation import (
+    back_emf_damping,
     emulation_gain,
     emulation_gain_function,
     emulation_gains,
     emulation_voltage_expression,
-)
-from .lmi import (
-    Certificate,
-    CertificateStatus,
-    IntervalCertificate,
-    RobustCertificate,
-    certify,
-    certify_robust,
-    emulation_closed_loop_affine,
 )
 from .lqr import (
     FEEL_Q_SCALE,
@@ -55,6 +52,7 @@ __all__ = [
     "PoleRegion",
     "RiccatiError",
     "RobustCertificate",
+    "back_emf_damping",
     "bryson_weights",
     "certify",
     "certify_robust",
@@ -74,3 +72,34 @@ __all__ = [
     "optimal_damping",
     "parse_region",
 ]
+
+_LAZY_LMI = frozenset(
+    {
+        "Certificate",
+        "CertificateStatus",
+        "IntervalCertificate",
+        "RobustCertificate",
+        "certify",
+        "certify_robust",
+        "emulation_closed_loop_affine",
+    }
+)
+
+if TYPE_CHECKING:
+    from .lmi import (
+        Certificate,
+        CertificateStatus,
+        IntervalCertificate,
+        RobustCertificate,
+        certify,
+        certify_robust,
+        emulation_closed_loop_affine,
+    )
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY_LMI:
+        from . import lmi
+
+        return getattr(lmi, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -33,6 +33,7 @@ from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import check_convention, parameter_symbols, rear_steer_sign
 
 __all__ = [
+    "back_emf_damping",
     "emulation_gain",
     "emulation_gain_function",
     "emulation_gains",
@@ -40,6 +41,22 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+
+def back_emf_damping(params: Parameters) -> float:
+    """The motor's own back-EMF damping felt at the hand wheel, ``K_M K_B i_H² / R``.
+
+    This is the damping an uncompensated motor adds (2.18 N m s/rad on the reference
+    machine) and the default synthetic damping of the emulation designs: with back-EMF
+    compensation on, ``d = back_emf_damping(params)`` restores the feel of the bare
+    motor while keeping the damping an explicit, tunable parameter.
+
+    Returns
+    -------
+    float
+        Damping at the hand wheel [N m s/rad].
+    """
+    return params.K_M * params.K_B * params.i_H**2 / params.R
 
 
 def emulation_voltage_expression(

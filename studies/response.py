@@ -12,13 +12,73 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
 
 from ..models.parameters import ParameterError
 
-__all__ = ["StepResponse", "step_response"]
+__all__ = ["StepResponse", "expm_batched", "propagate_steps", "step_response"]
 
 FloatArray = NDArray[np.float64]
+
+
+def expm_batched(M: ArrayLike) -> FloatArray:
+    """Matrix exponentials of stacked square matrices ``(S, n, n)`` in one vectorised pass.
+
+    Scaling and squaring with a degree-18 Taylor polynomial: each matrix is scaled by
+    ``2^-s`` so that its 1-norm is at most 1/2 (truncation error below
+    ``0.5¹⁹/19! ≈ 2e-23`` relative), then squared back ``s`` times. Matches
+    :func:`scipy.linalg.expm` to a few ulps times the condition of the exponential,
+    at a fraction of its cost for many small matrices.
+    """
+    A = np.asarray(M, dtype=float)
+    if A.ndim != 3 or A.shape[1] != A.shape[2]:
+        raise ParameterError(f"expected stacked square matrices (S, n, n), got shape {A.shape}")
+    norm = np.abs(A).sum(axis=1).max(axis=1)
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.5))).astype(int)
+    X = A / (2.0**s)[:, None, None]
+    n = A.shape[1]
+    eye = np.broadcast_to(np.eye(n), A.shape)
+    E = eye + X
+    term = X
+    for k in range(2, 19):
+        term = term @ X / k
+        E = E + term
+    for j in range(int(s.max(initial=0))):
+        sq = E @ E
+        E = np.where((s > j)[:, None, None], sq, E)
+    return np.asarray(E, dtype=float)
+
+
+def propagate_steps(Phi: ArrayLike, Gam: ArrayLike, n_steps: int, block: int = 32) -> FloatArray:
+    """States of ``x⁺ = Φ x + Γ`` from ``x₀ = 0`` for ``n_steps`` steps, stacked systems.
+
+    From rest under a constant input ``x_k = Σ_{i<k} Φ^i Γ``, hence the exact identity
+    ``x_{k+j} = x_k + Φ^k x_j``: the first ``block`` states are stepped one by one and
+    every further block of ``block`` states costs one batched matrix product.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S, n_steps + 1, n)``.
+    """
+    Phi = np.asarray(Phi, dtype=float)
+    Gam = np.asarray(Gam, dtype=float)
+    S, n = Gam.shape
+    x = np.zeros((S, n_steps + 1, n))
+    m = max(1, min(block, n_steps))
+    for j in range(m):
+        x[:, j + 1] = np.einsum("sij,sj->si", Phi, x[:, j]) + Gam
+    first = x[:, 1 : m + 1]  # x_1 .. x_m
+    Phi_m = np.linalg.matrix_power(Phi, m)
+    Phi_k = Phi_m  # Φ^k for k = m, 2m, ...
+    k = m
+    while k < n_steps:
+        count = min(m, n_steps - k)
+        x[:, k + 1 : k + count + 1] = x[:, k][:, None, :] + np.einsum(
+            "sij,stj->sti", Phi_k, first[:, :count]
+        )
+        k += count
+        Phi_k = Phi_k @ Phi_m
+    return x
 
 
 @dataclass(frozen=True)
@@ -91,17 +151,12 @@ def step_response(
     if not (np.all(np.isfinite(A_)) and np.all(np.isfinite(B_))):
         raise ParameterError("A and B must be finite")
     h = t_final / n_steps
-    Phi = np.empty((S, n, n))
-    Gam = np.empty((S, n))
-    for k in range(S):
-        aug = np.zeros((n + 1, n + 1))
-        aug[:n, :n] = A_[k] * h
-        aug[:n, n] = B_[k] * h
-        E = expm(aug)
-        Phi[k], Gam[k] = E[:n, :n], E[:n, n]
-    x = np.zeros((S, n_steps + 1, n))
-    for j in range(n_steps):
-        x[:, j + 1] = np.einsum("sij,sj->si", Phi, x[:, j]) + amplitude * Gam
+    aug = np.zeros((S, n + 1, n + 1))
+    aug[:, :n, :n] = A_ * h
+    aug[:, :n, n] = B_ * h
+    E = expm_batched(aug)
+    Phi, Gam = E[:, :n, :n], E[:, :n, n]
+    x = amplitude * propagate_steps(Phi, Gam, n_steps)
     y = np.einsum("spn,stn->stp", C_, x) + amplitude * D_[:, None, :]
     t = np.linspace(0.0, t_final, n_steps + 1)
     return StepResponse(t=t, x=x, y=y)

@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -25,6 +26,7 @@ __all__ = [
     "cleanup_partials",
     "prepare_output_dir",
     "save_figure",
+    "staged_output_dir",
     "write_bytes",
     "write_csv",
     "write_json",
@@ -93,11 +95,18 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual mode
         os.replace(tmp, dest)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path: str | Path, text: str) -> Path:
@@ -142,3 +151,75 @@ def save_figure(fig: Any, stem: str | Path, formats: Sequence[str] = ("png", "sv
         fig.savefig(buf, format=fmt, dpi=150, metadata=metadata)
         written.append(write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
     return written
+
+
+STAGING_PREFIX = ".rwsteer-staging-"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _remove_stale_staging(parent: Path) -> None:
+    """Remove staging folders left by runs that were killed (their process is gone)."""
+    for d in parent.glob(f"{STAGING_PREFIX}*"):
+        try:
+            pid = int(d.name.rsplit("-", 2)[-2])
+        except (ValueError, IndexError):
+            continue
+        if d.is_dir() and not _pid_alive(pid):
+            shutil.rmtree(d, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def staged_output_dir(path: str | Path, *, force: bool = False) -> Iterator[Path]:
+    """Build an output folder in a hidden staging folder and move it into place at the end.
+
+    The caller writes every file into the yielded staging folder. When the block
+    finishes without an exception the staging folder is renamed to ``path`` (an
+    existing ``path`` is replaced only with ``force``). On any exception, including
+    ``KeyboardInterrupt``, the staging folder is deleted, so an interrupted run leaves
+    no partial output; a run killed outright leaves only a hidden sibling staging
+    folder, which the next run removes.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists and is not empty while ``force`` is false (checked before and
+        after the block).
+    """
+    out = Path(path)
+    parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+
+    def check() -> None:
+        if out.exists() and not out.is_dir():
+            raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
+        if out.exists() and any(out.iterdir()) and not force:
+            raise OutputExistsError(
+                f"output folder {str(out)!r} is not empty; pass force=True (--force) to overwrite"
+            )
+
+    check()
+    _remove_stale_staging(parent)
+    stage = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=parent))
+    try:
+        yield stage
+        check()
+        os.chmod(stage, 0o777 & ~_umask())  # mkdtemp creates 0700
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=parent))
+            os.replace(out, trash / "old")
+            os.replace(stage, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(stage, out)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise

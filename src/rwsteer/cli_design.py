@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from .design import (
     DEFAULT_REGION,
     PoleRegion,
+    back_emf_damping,
     bryson_weights,
     damping_schedule,
     emulation_gains,
@@ -30,12 +31,6 @@ METHODS: Final = ("emulation", "optimal-damping", "lqr", "feel-lqr")
 """Design methods of ``rwsteer design --method``."""
 
 FloatArray = NDArray[np.float64]
-
-
-def default_damping(params: Parameters) -> float:
-    """Default synthetic damping [N m s/rad]: the motor's own back-EMF damping felt at
-    the hand wheel, ``K_M K_B i_H² / R``, which back-EMF compensation removes."""
-    return params.K_M * params.K_B * params.i_H**2 / params.R
 
 
 @dataclass(frozen=True)
@@ -107,8 +102,9 @@ def design(
     speeds
         ``(N,)`` [m/s].
     damping
-        Synthetic damping at the hand wheel [N m s/rad]; :func:`default_damping` when
-        omitted (ignored by ``optimal-damping`` and ``lqr``).
+        Synthetic damping at the hand wheel [N m s/rad];
+        :func:`rwsteer.design.back_emf_damping` when omitted (ignored by
+        ``optimal-damping`` and ``lqr``).
     region
         Pole region checked (and designed for by ``optimal-damping``).
     full
@@ -122,7 +118,7 @@ def design(
         raise ValueError(f"method {method!r} is unknown; allowed: {', '.join(METHODS)}")
     plant = linearize_sweep("sbw-full" if full else "sbw", speeds, params, convention=convention)
     Bu = plant.B[:, :, plant.inputs.index("u")]
-    d_fixed = default_damping(params) if damping is None else float(damping)
+    d_fixed = back_emf_damping(params) if damping is None else float(damping)
     Q = R = N = None
     feasible = None
     d_out: FloatArray | None

@@ -1,0 +1,692 @@
+"""The main study: a speed-sweep comparison of the designs on one machine.
+
+:func:`speed_sweep` evaluates, on one speed grid and one machine,
+
+* ``fws-column`` — the front-steered machine with a mechanical column (the feel reference),
+* ``rws-column`` — the rear-steered machine with a mechanical column,
+* ``emulation`` — steer-by-wire with the emulation law at a fixed synthetic damping,
+* ``optimal-damping`` — the emulation law with the optimal damping schedule ``d*(v)``,
+* ``lqr`` — LQR with Bryson weights,
+* ``feel-lqr`` — the feel-weighted LQR around the emulation law,
+
+and returns a :class:`SweepResult` with every metric as arrays over speed. Everything
+is batched over speeds: one CasADi ``Function.map`` evaluation per system, batched
+Riccati solves, batched eigenvalues, exact zero-order-hold step responses propagated
+for all systems at once, and the exact boundary-crossing method for the damping.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..design.damping import DampingSchedule, damping_schedule
+from ..design.emulation import back_emf_damping, emulation_gains
+from ..design.lqr import feel_lqr_design, lqr_design
+from ..design.regions import DEFAULT_REGION, PoleRegion
+from ..models.linear import LinearSweep, linearize_sweep, sorted_poles
+from ..models.parameters import GRAVITY, ParameterError, Parameters, validate_speeds
+from .response import expm_batched, propagate_steps
+
+__all__ = [
+    "DEFAULT_SPEEDS",
+    "DESIGNS",
+    "DESIGN_LABELS",
+    "METRICS",
+    "DesignSweep",
+    "Metric",
+    "SweepResult",
+    "speed_sweep",
+]
+
+FloatArray = NDArray[np.float64]
+
+DESIGNS: Final = ("fws-column", "rws-column", "emulation", "optimal-damping", "lqr", "feel-lqr")
+"""Systems compared by the study, in report order."""
+
+DESIGN_LABELS: Final = {
+    "fws-column": "front-steered, mechanical column (feel reference)",
+    "rws-column": "rear-steered, mechanical column",
+    "emulation": "steer-by-wire, emulation law, fixed damping",
+    "optimal-damping": "steer-by-wire, emulation law, optimal damping d*(v)",
+    "lqr": "steer-by-wire, LQR (Bryson weights)",
+    "feel-lqr": "steer-by-wire, feel-weighted LQR",
+}
+"""One-line description of each design."""
+
+STEER_BY_WIRE: Final = frozenset({"emulation", "optimal-damping", "lqr", "feel-lqr"})
+
+DEFAULT_SPEEDS: Final = np.round(np.arange(1.0, 40.0 + 1e-9, 0.1), 10)
+"""Default speed grid: 1 to 40 m/s in steps of 0.1 m/s (391 points)."""
+
+SETTLING_BAND: Final = 0.02
+"""Settling band of the yaw-rate step response, relative to its final value."""
+
+STEP_SAMPLES: Final = 1500
+"""Time steps of each step response (its horizon adapts to the slowest mode)."""
+
+ROBUSTNESS_ITERATIONS: Final = 12
+"""Bisection steps of the robustness search (resolution ``max / 2¹²``)."""
+
+HUNDRED_DEG: Final = math.radians(100.0)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """Name, unit and meaning of a table column."""
+
+    name: str
+    unit: str
+    description: str
+
+
+METRICS: Final = (
+    Metric("spectral_abscissa", "1/s", "largest real part of the closed-loop poles"),
+    Metric("min_damping_ratio", "1", "smallest damping ratio of the closed-loop poles"),
+    Metric("least_damped_frequency", "rad/s", "natural frequency of the least-damped mode"),
+    Metric("in_region", "bool", "all poles in the pole region"),
+    Metric(
+        "settling_time", "s", "2 % settling time of the yaw rate after a hand-wheel torque step"
+    ),
+    Metric("overshoot", "%", "yaw-rate overshoot of the step response"),
+    Metric("yaw_rate_per_torque", "rad/s per N m", "steady-state yaw rate per hand-wheel torque"),
+    Metric("angle_per_torque", "rad per N m", "steady-state hand-wheel angle per torque"),
+    Metric(
+        "torque_gradient", "N m/g", "steady-state hand-wheel torque per g of lateral acceleration"
+    ),
+    Metric("on_centre_stiffness", "N m/rad", "steady-state hand-wheel torque per hand-wheel angle"),
+    Metric(
+        "steering_sensitivity", "g/100deg", "lateral acceleration per 100 degrees of hand wheel"
+    ),
+    Metric("feel_error", "%", "torque-gradient error against the front-steered reference"),
+    Metric("peak_voltage", "V", "peak motor voltage in the step response"),
+    Metric("peak_current", "A", "peak motor current in the step response"),
+    Metric("within_supply", "bool", "peak voltage within the supply voltage U_max"),
+    Metric(
+        "robustness", "%", "largest ± cornering-stiffness mismatch keeping the poles in the region"
+    ),
+)
+"""Columns of the study table, in order."""
+
+Progress = Callable[[str, float], None]
+"""Progress callback ``(stage, fraction done in [0, 1])``."""
+
+
+@dataclass(frozen=True)
+class DesignSweep:
+    """One design across the speed grid.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`DESIGNS`.
+    states : tuple of str
+        State order of ``A_cl`` (and of ``K`` for steer-by-wire designs).
+    A_cl : numpy.ndarray
+        Closed-loop (or free-control) matrices, ``(N, n, n)``.
+    B_torque : numpy.ndarray
+        Column of the driver's hand-wheel torque, ``(N, n)``.
+    C_out : numpy.ndarray
+        Rows ``[beta, r, theta, a_y, u, i]`` of the signals, ``(N, 6, n)``; the ``u``
+        and ``i`` rows are zero for the mechanical columns.
+    poles : numpy.ndarray
+        ``(N, n)``, least stable first.
+    K : numpy.ndarray or None
+        Gains ``(N, n)``, ``u = −K x`` (None for mechanical columns).
+    damping : numpy.ndarray or None
+        Synthetic damping at the hand wheel ``(N,)`` [N m s/rad] (emulation designs).
+    metrics : dict
+        Every :data:`METRICS` name to an ``(N,)`` array (NaN where undefined).
+    """
+
+    name: str
+    states: tuple[str, ...]
+    A_cl: FloatArray
+    B_torque: FloatArray
+    C_out: FloatArray
+    poles: NDArray[np.complex128]
+    K: FloatArray | None
+    damping: FloatArray | None
+    metrics: dict[str, NDArray[Any]] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """One-line description."""
+        return DESIGN_LABELS[self.name]
+
+
+SIGNALS: Final = ("beta", "r", "theta", "a_y", "u", "i")
+
+
+@dataclass(frozen=True)
+class StepData:
+    """Step responses of every design at a few speeds (for the report's figures).
+
+    ``t`` has shape ``(S, T)`` (one horizon per speed) and ``y[name]`` shape
+    ``(S, T, 6)`` with :data:`SIGNALS`, per N m of hand-wheel torque.
+    """
+
+    speeds: FloatArray
+    t: FloatArray
+    y: dict[str, FloatArray]
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Result of :func:`speed_sweep`: the table as arrays plus plotting and export.
+
+    Attributes
+    ----------
+    params : Parameters
+        The machine.
+    speeds : numpy.ndarray
+        ``(N,)`` [m/s].
+    region : PoleRegion
+        Pole region of the in-region and robustness metrics (and of ``d*``).
+    designs : dict
+        Design name to :class:`DesignSweep`, in :data:`DESIGNS` order.
+    schedule : DampingSchedule or None
+        The optimal damping schedule (when that design was run).
+    fixed_damping : float
+        Damping of the ``emulation`` design [N m s/rad].
+    step_torque : float
+        Amplitude of the hand-wheel torque step for the effort metrics [N m].
+    steps : StepData
+        Step responses at a few speeds for the figures.
+    """
+
+    params: Parameters
+    speeds: FloatArray
+    region: PoleRegion
+    designs: dict[str, DesignSweep]
+    schedule: DampingSchedule | None
+    fixed_damping: float
+    step_torque: float
+    robustness_max: float
+    steps: StepData
+
+    def metric(self, design: str, name: str) -> NDArray[Any]:
+        """One metric of one design over speed, ``(N,)``."""
+        if design not in self.designs:
+            raise KeyError(f"design {design!r} was not run; run: {', '.join(self.designs)}")
+        if name not in self.designs[design].metrics:
+            raise KeyError(
+                f"metric {name!r} is unknown; known: {', '.join(m.name for m in METRICS)}"
+            )
+        return self.designs[design].metrics[name]
+
+    def rows(self) -> list[dict[str, Any]]:
+        """The table as one dict per (design, speed), values as Python scalars (None = NaN)."""
+        out = []
+        for name, d in self.designs.items():
+            for k, v in enumerate(self.speeds):
+                row: dict[str, Any] = {"design": name, "speed": float(v)}
+                row["damping"] = None if d.damping is None else float(d.damping[k])
+                for m in METRICS:
+                    val = d.metrics[m.name][k]
+                    if m.unit == "bool":
+                        row[m.name] = None if val is None else bool(val)
+                    else:
+                        f = float(val)
+                        row[m.name] = f if math.isfinite(f) else None
+                out.append(row)
+        return out
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per design: speed coverage of the region and extreme metrics."""
+        out = []
+        for name, d in self.designs.items():
+            m = d.metrics
+            inside = m["in_region"].astype(bool)
+            stable = m["spectral_abscissa"] < 0
+            out.append(
+                {
+                    "design": name,
+                    "label": d.label,
+                    "in_region_fraction": float(inside.mean()),
+                    "in_region_speeds": _ranges(self.speeds, inside),
+                    "stable_speeds": _ranges(self.speeds, stable),
+                    "max_spectral_abscissa": float(np.max(m["spectral_abscissa"])),
+                    "median_feel_error": _nanstat(np.nanmedian, np.abs(m["feel_error"])),
+                    "max_peak_voltage": _nanstat(np.nanmax, m["peak_voltage"]),
+                    "min_robustness": _nanstat(np.nanmin, m["robustness"]),
+                }
+            )
+        return out
+
+    # ------------------------------------------------------------------ plotting
+    def plot_poles(self) -> Any:
+        """Closed-loop poles of every design, coloured by speed (one panel per design)."""
+        from .figures import plot_poles
+
+        return plot_poles(self)
+
+    def plot_metrics(self) -> Any:
+        """The main metrics against speed, one curve per design."""
+        from .figures import plot_metrics
+
+        return plot_metrics(self)
+
+    def plot_steps(self) -> Any:
+        """Step responses (yaw rate, hand-wheel angle, voltage) at a few speeds."""
+        from .figures import plot_steps
+
+        return plot_steps(self)
+
+    def plot_schedule(self) -> Any:
+        """The optimal damping schedule ``d*(v)`` against the fixed damping."""
+        from .figures import plot_schedule
+
+        return plot_schedule(self)
+
+    def to_html(self, *, metadata: dict[str, Any] | None = None) -> str:
+        """Self-contained HTML report (figures embedded as PNG data URIs)."""
+        from .report import render_html
+
+        return render_html(self, metadata=metadata)
+
+
+def _ranges(speeds: FloatArray, mask: NDArray[np.bool_]) -> str:
+    """Contiguous speed ranges where ``mask`` holds, e.g. ``'1-23.4, 30-40'``."""
+    parts = []
+    k = 0
+    n = speeds.size
+    while k < n:
+        if mask[k]:
+            j = k
+            while j + 1 < n and mask[j + 1]:
+                j += 1
+            parts.append(f"{speeds[k]:g}" if j == k else f"{speeds[k]:g}-{speeds[j]:g}")
+            k = j + 1
+        else:
+            k += 1
+    return ", ".join(parts) if parts else "none"
+
+
+def _nanstat(fn: Callable[[Any], Any], x: NDArray[Any]) -> float | None:
+    x = np.asarray(x, dtype=float)
+    if not np.any(np.isfinite(x)):
+        return None
+    return float(fn(x[np.isfinite(x)]))
+
+
+# ---------------------------------------------------------------------- systems
+def _signal_rows(sweep: LinearSweep, params: Parameters, K: FloatArray | None) -> FloatArray:
+    """``C_out (N, 6, n)`` for ``[beta, r, theta, a_y, u, i]``."""
+    N, n = sweep.A.shape[0], sweep.A.shape[1]
+    C = np.zeros((N, 6, n))
+    st = sweep.states
+    C[:, 0, st.index("beta")] = 1.0
+    C[:, 1, st.index("r")] = 1.0
+    if "theta" in st:
+        C[:, 2, st.index("theta")] = 1.0
+    else:
+        C[:, 2, st.index("phi")] = 1.0 / params.i_H
+    C[:, 3, :] = sweep.C[:, sweep.outputs.index("a_y"), :]
+    if K is not None:
+        C[:, 4, :] = -K
+        if "i" in st:
+            C[:, 5, st.index("i")] = 1.0
+        else:
+            C[:, 5, :] = -K / params.R
+            C[:, 5, st.index("phi_dot")] -= params.K_B / params.R
+    return C
+
+
+def _closed_loop(sweep: LinearSweep, K: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+    """``A − B_u K`` (or the free-control ``A``) and the hand-wheel torque column."""
+    B_tau = sweep.B[:, :, sweep.inputs.index("tau_D")]
+    if K is None:
+        return np.array(sweep.A), np.array(B_tau)
+    Bu = sweep.B[:, :, sweep.inputs.index("u")]
+    return sweep.A - Bu[:, :, None] * K[:, None, :], np.array(B_tau)
+
+
+def _stiffness_directions(
+    system: str, params: Parameters, speeds: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``∂A_cl/∂C_F · C_F`` and ``∂A_cl/∂C_R · C_R`` (exact: A is affine in C_F, C_R).
+
+    The controller keeps its nominal gain, so only the plant's ``A`` changes.
+    """
+    base = linearize_sweep(system, speeds, params)
+    half_F = linearize_sweep(system, speeds, params.replace(C_F=params.C_F / 2))
+    half_R = linearize_sweep(system, speeds, params.replace(C_R=params.C_R / 2))
+    dF = 2.0 * (base.A - half_F.A)  # A(C) − A(C/2) = (C/2) ∂A/∂C
+    dR = 2.0 * (base.A - half_R.A)
+    return dF, dR
+
+
+# ---------------------------------------------------------------------- metrics
+def _modal_metrics(poles: NDArray[np.complex128], region: PoleRegion) -> dict[str, NDArray[Any]]:
+    mag = np.abs(poles)
+    zeta = np.where(mag > 0, -poles.real / np.where(mag > 0, mag, 1.0), 1.0)
+    k = np.argmin(zeta, axis=1)
+    rows = np.arange(poles.shape[0])
+    return {
+        "spectral_abscissa": poles.real.max(axis=1),
+        "min_damping_ratio": zeta[rows, k],
+        "least_damped_frequency": mag[rows, k],
+        "in_region": np.array([region.contains(p) for p in poles]),
+    }
+
+
+def _static_metrics(
+    A: FloatArray, B: FloatArray, C: FloatArray
+) -> tuple[dict[str, FloatArray], FloatArray]:
+    """Steady-state (DC) responses to a unit torque and the feel metrics derived from them.
+
+    Static feel is an equilibrium property: it is reported even where the equilibrium is
+    unstable (the driver could not hold it), and flagged by the spectral abscissa.
+    """
+    N = A.shape[0]
+    ok = np.abs(np.linalg.det(A)) > 1e-300
+    x_ss = np.full((N, A.shape[1]), np.nan)
+    if ok.any():
+        x_ss[ok] = -np.linalg.solve(A[ok], B[ok][:, :, None])[:, :, 0]
+    y_ss = np.einsum("nkj,nj->nk", C, x_ss)
+    r_ss, theta_ss, ay_ss = y_ss[:, 1], y_ss[:, 2], y_ss[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = {
+            "yaw_rate_per_torque": r_ss,
+            "angle_per_torque": theta_ss,
+            "torque_gradient": GRAVITY / ay_ss,
+            "on_centre_stiffness": 1.0 / theta_ss,
+            "steering_sensitivity": ay_ss / theta_ss / GRAVITY * HUNDRED_DEG,
+        }
+    return out, y_ss
+
+
+def _step_metrics(
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    y_ss: FloatArray,
+    amplitude: float,
+    params: Parameters,
+    steer_by_wire: bool,
+) -> dict[str, FloatArray]:
+    """Settling time, overshoot and effort from exact ZOH step responses of stable loops."""
+    N = A.shape[0]
+    out = {
+        k: np.full(N, np.nan)
+        for k in ("settling_time", "overshoot", "peak_voltage", "peak_current")
+    }
+    out["within_supply"] = np.full(N, np.nan)
+    abscissa = np.linalg.eigvals(A).real.max(axis=1)
+    stable = abscissa < 0
+    if not stable.any():
+        return out
+    idx = np.flatnonzero(stable)
+    t, y = _propagate(A[idx], B[idx], C[idx], _horizons(-abscissa[idx]))
+    r = y[:, :, 1]
+    r_final = y_ss[idx, 1]
+    sign = np.where(r_final >= 0, 1.0, -1.0)
+    band = SETTLING_BAND * np.abs(r_final)
+    outside = np.abs(r - r_final[:, None]) > band[:, None]
+    last = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
+    settled = ~outside[:, -1]
+    ts = np.where(
+        outside.any(axis=1), t[np.arange(idx.size), np.minimum(last + 1, t.shape[1] - 1)], 0.0
+    )
+    out["settling_time"][idx] = np.where(settled, ts, np.nan)
+    peak = np.max(sign[:, None] * r, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        os_ = np.maximum(0.0, (peak - np.abs(r_final)) / np.abs(r_final)) * 100.0
+    out["overshoot"][idx] = np.where(np.abs(r_final) > 0, os_, np.nan)
+    if steer_by_wire:
+        vmax = np.max(np.abs(y[:, :, 4]), axis=1) * amplitude
+        imax = np.max(np.abs(y[:, :, 5]), axis=1) * amplitude
+        out["peak_voltage"][idx] = vmax
+        out["peak_current"][idx] = imax
+        out["within_supply"][idx] = (vmax <= params.U_max).astype(float)
+    return out
+
+
+def _horizons(decay: FloatArray) -> FloatArray:
+    """Step-response horizon per system [s]: 8 time constants of the slowest mode, 2–120 s."""
+    return np.clip(8.0 / np.maximum(decay, 1e-9), 2.0, 120.0)
+
+
+def _propagate(
+    A: FloatArray, B: FloatArray, C: FloatArray, horizon: FloatArray, n_steps: int = STEP_SAMPLES
+) -> tuple[FloatArray, FloatArray]:
+    """Unit-step responses of stacked systems, each on its own uniform grid (exact ZOH).
+
+    ``horizon`` [s] is per system; returns ``t (S, T)`` and ``y (S, T, k)``.
+    """
+    S, n = A.shape[0], A.shape[1]
+    h = horizon / n_steps
+    aug = np.zeros((S, n + 1, n + 1))
+    aug[:, :n, :n] = A * h[:, None, None]
+    aug[:, :n, n] = B * h[:, None]
+    E = expm_batched(aug)
+    x = propagate_steps(E[:, :n, :n], E[:, :n, n], n_steps)
+    y = np.einsum("skn,stn->stk", C, x)
+    t = h[:, None] * np.arange(n_steps + 1)[None, :]
+    return t, y
+
+
+def _robustness(
+    A_cl: FloatArray,
+    dF: FloatArray,
+    dR: FloatArray,
+    region: PoleRegion,
+    limit: float,
+    nominal_in: NDArray[np.bool_],
+) -> FloatArray:
+    """Largest δ in [0, limit] with the poles in the region for every true stiffness on
+    the perimeter of the box ``C_F (1 ± δ), C_R (1 ± δ)`` (corners and edge midpoints).
+
+    Bisection on δ, vectorised over speeds; NaN where the nominal loop is outside.
+    """
+    N = A_cl.shape[0]
+    signs = np.array(
+        [(sf, sr) for sf in (-1, 0, 1) for sr in (-1, 0, 1) if (sf, sr) != (0, 0)], dtype=float
+    )
+
+    def ok(delta: FloatArray) -> NDArray[np.bool_]:
+        mats = (
+            A_cl[:, None]
+            + (
+                signs[None, :, 0, None, None] * dF[:, None]
+                + signs[None, :, 1, None, None] * dR[:, None]
+            )
+            * delta[:, None, None, None]
+        )
+        ev = np.linalg.eigvals(mats)  # (N, 8, n)
+        d = region.distances(ev)
+        inside: NDArray[np.bool_] = np.all(d >= 0.0, axis=(1, 2))
+        if region.decay == 0.0:
+            inside = inside & np.all(ev.real < 0.0, axis=(1, 2))
+        return inside
+
+    lo = np.zeros(N)
+    hi = np.full(N, limit)
+    full = ok(hi)
+    for _ in range(ROBUSTNESS_ITERATIONS):
+        mid = 0.5 * (lo + hi)
+        good = ok(mid)
+        lo = np.where(good, mid, lo)
+        hi = np.where(good, hi, mid)
+    result = np.where(full, limit, lo) * 100.0
+    return np.where(nominal_in, result, np.nan)
+
+
+# ---------------------------------------------------------------------- the study
+def _check_designs(designs: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(designs, str):
+        designs = [d.strip() for d in designs.split(",") if d.strip()]
+    out = []
+    for d in designs:
+        if d not in DESIGNS:
+            raise ParameterError(f"design {d!r} is unknown; allowed: {', '.join(DESIGNS)}")
+        if d in out:
+            raise ParameterError(f"design {d!r} is given twice")
+        out.append(d)
+    if not out:
+        raise ParameterError(f"designs: none given; allowed: {', '.join(DESIGNS)}")
+    # the feel reference is always computed: every design's feel error refers to it
+    return tuple(d for d in DESIGNS if d in out)
+
+
+def speed_sweep(
+    params: Parameters | None = None,
+    speeds: ArrayLike | None = None,
+    *,
+    region: PoleRegion = DEFAULT_REGION,
+    designs: Sequence[str] = DESIGNS,
+    damping: float | None = None,
+    step_torque: float = 1.0,
+    robustness_max: float = 0.5,
+    step_speeds: ArrayLike = (5.0, 11.0, 20.0, 30.0),
+    progress: Progress | None = None,
+) -> SweepResult:
+    """Compare the designs across speed on one machine.
+
+    Parameters
+    ----------
+    params
+        The machine; the built-in reference forage harvester when omitted.
+    speeds
+        Speed grid [m/s], ``(N,)``; :data:`DEFAULT_SPEEDS` (1–40 m/s, 0.1 m/s) when omitted.
+    region
+        Pole region for the in-region check, the optimal damping and the robustness.
+    designs
+        Subset of :data:`DESIGNS` (names or a comma-separated string).
+    damping
+        Synthetic damping of the ``emulation`` and ``feel-lqr`` designs [N m s/rad];
+        :func:`rwsteer.design.back_emf_damping` when omitted.
+    step_torque
+        Hand-wheel torque step for the effort metrics [N m] (the other step metrics
+        are per N m).
+    robustness_max
+        Upper end of the stiffness-mismatch search (0.5 = ± 50 %).
+    step_speeds
+        Speeds [m/s] of the step responses kept for the figures (nearest grid points).
+    progress
+        Optional callback ``(stage, fraction)``.
+
+    Returns
+    -------
+    SweepResult
+
+    Examples
+    --------
+    >>> from rwsteer.studies import speed_sweep
+    >>> res = speed_sweep(speeds=[5.0, 10.0, 20.0], designs=["fws-column", "emulation"])
+    >>> sorted(res.designs)
+    ['emulation', 'fws-column']
+    """
+    P = Parameters.reference() if params is None else params
+    if not isinstance(P, Parameters):
+        raise ParameterError(f"params must be a Parameters instance, got {type(P).__name__}")
+    v = DEFAULT_SPEEDS.copy() if speeds is None else validate_speeds(speeds)
+    if not isinstance(region, PoleRegion):
+        raise ParameterError(f"region must be a PoleRegion, got {type(region).__name__}")
+    chosen = _check_designs(designs)
+    d_fixed = back_emf_damping(P) if damping is None else float(damping)
+    if not (math.isfinite(d_fixed) and d_fixed >= 0):
+        raise ParameterError(f"damping = {damping!r} N m s/rad; allowed: finite, >= 0")
+    if not (
+        isinstance(step_torque, int | float) and math.isfinite(step_torque) and step_torque > 0
+    ):
+        raise ParameterError(f"step_torque = {step_torque!r} N m; allowed: finite, > 0")
+    if not (isinstance(robustness_max, int | float) and 0 < robustness_max < 1):
+        raise ParameterError(f"robustness_max = {robustness_max!r}; allowed: in (0, 1)")
+    report = progress or (lambda stage, frac: None)
+
+    run = ("fws-column", *[d for d in chosen if d != "fws-column"])
+    sbw = linearize_sweep("sbw", v, P) if any(d in STEER_BY_WIRE for d in run) else None
+    schedule: DampingSchedule | None = None
+    results: dict[str, DesignSweep] = {}
+    for k, name in enumerate(run):
+        report(f"design {name}", k / len(run))
+        K: FloatArray | None = None
+        dvec: FloatArray | None = None
+        if name in ("fws-column", "rws-column"):
+            sweep = linearize_sweep(name, v, P)
+        else:
+            if sbw is None:  # built above whenever a steer-by-wire design is run
+                raise RuntimeError("internal error: steer-by-wire plant missing")
+            sweep = sbw
+            if name == "emulation":
+                dvec = np.full(v.shape, d_fixed)
+                K = emulation_gains(P, v, dvec)
+            elif name == "optimal-damping":
+                schedule = damping_schedule(P, v, region)
+                dvec, K = schedule.damping, schedule.K
+            elif name == "lqr":
+                K, _, _ = lqr_design(P, v)
+            else:
+                dvec = np.full(v.shape, d_fixed)
+                K, _, _ = feel_lqr_design(P, v, damping=dvec)
+        A_cl, B_tau = _closed_loop(sweep, K)
+        C = _signal_rows(sweep, P, K)
+        poles = sorted_poles(np.linalg.eigvals(A_cl))
+        metrics: dict[str, NDArray[Any]] = dict(_modal_metrics(poles, region))
+        static, y_ss = _static_metrics(A_cl, B_tau, C)
+        metrics.update(static)
+        metrics.update(_step_metrics(A_cl, B_tau, C, y_ss, step_torque, P, name in STEER_BY_WIRE))
+        sys_name = name if name in ("fws-column", "rws-column") else "sbw"
+        dF, dR = _stiffness_directions(sys_name, P, v)
+        metrics["robustness"] = _robustness(
+            A_cl, dF, dR, region, robustness_max, metrics["in_region"].astype(bool)
+        )
+        results[name] = DesignSweep(
+            name=name,
+            states=sweep.states,
+            A_cl=A_cl,
+            B_torque=B_tau,
+            C_out=C,
+            poles=poles,
+            K=K,
+            damping=dvec,
+            metrics=metrics,
+        )
+    ref = results["fws-column"].metrics["torque_gradient"]
+    for d in results.values():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d.metrics["feel_error"] = (d.metrics["torque_gradient"] - ref) / ref * 100.0
+    ordered = {n: results[n] for n in chosen}
+    report("step responses", 0.95)
+    steps = _step_data(ordered, v, np.asarray(step_speeds, dtype=float))
+    report("done", 1.0)
+    return SweepResult(
+        params=P,
+        speeds=v,
+        region=region,
+        designs=ordered,
+        schedule=schedule,
+        fixed_damping=d_fixed,
+        step_torque=float(step_torque),
+        robustness_max=float(robustness_max),
+        steps=steps,
+    )
+
+
+def _step_data(designs: dict[str, DesignSweep], v: FloatArray, at: FloatArray) -> StepData:
+    """Step responses at the grid speeds nearest to ``at``, on a common horizon per speed."""
+    at = at[(at >= v.min() - 1e-9) & (at <= v.max() + 1e-9)]
+    idx = np.unique(np.array([int(np.argmin(np.abs(v - s))) for s in at], dtype=int))
+    if idx.size == 0:
+        idx = np.array([v.size // 2])
+    horizon = np.full(idx.size, 10.0)
+    y: dict[str, FloatArray] = {}
+    t = np.zeros((idx.size, 1201))
+    for d in designs.values():
+        ab = d.poles[idx].real.max(axis=1)
+        decay = np.where(ab < 0, -ab, np.inf)
+        horizon = np.maximum(
+            horizon, np.where(np.isfinite(decay), np.minimum(5.0 / decay, 30.0), 0)
+        )
+    for name, d in designs.items():
+        A, B, C = d.A_cl[idx], d.B_torque[idx], d.C_out[idx]
+        t, yy = _propagate(A, B, C, horizon, n_steps=1200)
+        y[name] = yy
+    return StepData(speeds=v[idx], t=t, y=y)
