@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.rwsteer-installed
 
-.PHONY: study test lint typecheck pytest clean
+.PHONY: study reproduce bench test lint typecheck pytest clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -13,9 +13,21 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-## The main job: the design study on the built-in reference machine.
+## The main job: the design study on the built-in reference machine
+## (writes results/forage-harvester-<UTC timestamp>/report.html and friends).
 study: $(STAMP)
+	$(BIN)/rwsteer study
+
+## Regenerate the paper's figures (Fig. 2, 4, 5) and the linear-validity study.
+reproduce: $(STAMP)
 	$(BIN)/rwsteer reproduce fig2 --out results/fig2 --force
+	$(BIN)/rwsteer reproduce fig4 --out results/fig4 --force
+	$(BIN)/rwsteer reproduce fig5 --out results/fig5 --force
+	$(BIN)/rwsteer reproduce validity --out results/validity --force
+
+## Time the batched study against the naive python-control loop.
+bench: $(STAMP)
+	$(BIN)/python benchmarks/sweep.py
 
 ## Everything CI checks: lint, format, types, tests.
 test: $(STAMP) lint typecheck pytest
