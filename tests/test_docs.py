@@ -34,7 +34,8 @@ from rwsteer.models import (
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
-PAGES = ("index.md", "models.md", "conventions.md", "errata.md", "reference-vehicle.md")
+PAGES = tuple(sorted(p.name for p in (ROOT / "docs").glob("*.md")))
+"""Every page of the documentation (each must be linked from index.md)."""
 
 
 def _load_tool() -> ModuleType:
@@ -266,4 +267,3 @@ def test_relative_links_resolve(page: str) -> None:
 def test_index_links_every_page() -> None:
     links = set(re.findall(r"\]\(([^)#\s]+)", _read("index.md")))
     assert set(PAGES) - {"index.md"} <= links
-    assert {p.name for p in DOCS.glob("*.md")} <= set(PAGES), "new page: add it to PAGES"
