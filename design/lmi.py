@@ -519,6 +519,11 @@ def _decide(
             "next to the boundary cannot satisfy the strict LMI, or numerical trouble"
         )
     extra = f"; {where_out}" if outside else ""
+    if outside and margin < 0.0:
+        # Poles outside the region rule out every P (the LMI conditions are necessary),
+        # so this is a proof of infeasibility whatever the solver said.
+        said = f"solver error: {error}" if error else f"solver status {solver_status!r}"
+        return "infeasible", f"{where_out}, so no P exists ({said})"
     if error:
         return "not-certified", f"{error}{extra}"
     if solver_status == "infeasible":

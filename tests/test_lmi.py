@@ -242,11 +242,11 @@ def test_outside_matrices_are_never_certified(
     A = real_block_matrix(poles, np.random.default_rng(seed))
     assert not region.contains(np.linalg.eigvals(A))  # construction check
     cert = certify(A, region)
-    assert cert.status in ("not-certified", "infeasible"), (part, cert.message)
     assert not cert.certified
     assert cert.pole_margin < 0.0
-    if cert.status == "infeasible":
-        assert cert.solver_status == "infeasible"
+    # Poles outside the region prove that no P exists (the region LMIs are necessary),
+    # so the verdict is "infeasible" whatever the solver reported.
+    assert cert.status == "infeasible", (part, cert.message)
 
 
 def test_unstable_scalar_is_infeasible() -> None:
@@ -351,10 +351,15 @@ def test_false_optimal_is_caught_by_verification(
         self._status = "optimal"
 
     monkeypatch.setattr(cp.Problem, "solve", lie)
-    cert = certify(A, PoleRegion(decay=0.5))
-    assert cert.status == "not-certified"
+    region = PoleRegion(decay=0.5)
+    cert = certify(A, region)
     assert cert.solver_status == "optimal"
-    assert "verification failed" in cert.message
+    if region.contains(np.linalg.eigvals(A)):
+        assert cert.status == "not-certified"
+        assert "verification failed" in cert.message
+    else:  # poles outside: infeasible by the eigenvalues, whatever the solver claims
+        assert cert.status == "infeasible"
+        assert "'optimal'" in cert.message
 
 
 def test_inaccurate_optimum_is_not_a_proof(monkeypatch: pytest.MonkeyPatch) -> None:

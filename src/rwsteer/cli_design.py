@@ -340,7 +340,13 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     schedule = None
     if args.schedule is not None:
         design_region = parse_region(args.schedule)
-        sched = damping_schedule(params, grid, design_region)
+        sched = damping_schedule(
+            params,
+            grid,
+            design_region,
+            back_emf_compensation=not args.no_back_emf_compensation,
+            convention=args.convention,
+        )
         if not np.all(sched.feasible):
             bad = ", ".join(f"{v:g}" for v in grid[~sched.feasible])
             raise CliError(

@@ -33,7 +33,7 @@ __all__ = [
 
 
 def _fmt(z: complex) -> str:
-    return f"{z.real:.6g}{z.imag:+.6g}j"
+    return f"{z.real + 0.0:.6g}{z.imag + 0.0:+.6g}j"  # + 0.0 turns -0 into 0
 
 
 def assert_poles_in_region(
