@@ -28,6 +28,7 @@ reproduce: $(STAMP)
 ## Time the batched study against the naive python-control loop.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/c_voltage.py
 
 ## Everything CI checks: lint, format, types, tests.
 test: $(STAMP) lint typecheck pytest

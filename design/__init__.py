@@ -24,6 +24,12 @@ from .emulation import (
     emulation_gains,
     emulation_voltage_expression,
 )
+from .export_c import (
+    EXPORT_METHODS,
+    UnstableExportWarning,
+    check_prefix,
+    export_c,
+)
 from .lqr import (
     FEEL_Q_SCALE,
     BrysonMaxima,
@@ -41,6 +47,7 @@ from .regions import DEFAULT_REGION, PoleRegion, parse_region
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
     "DEFAULT_REGION",
+    "EXPORT_METHODS",
     "FEEL_Q_SCALE",
     "BrysonMaxima",
     "Certificate",
@@ -52,10 +59,12 @@ __all__ = [
     "PoleRegion",
     "RiccatiError",
     "RobustCertificate",
+    "UnstableExportWarning",
     "back_emf_damping",
     "bryson_weights",
     "certify",
     "certify_robust",
+    "check_prefix",
     "damping_schedule",
     "emulation_closed_loop_affine",
     "emulation_closed_loop_family",
@@ -63,6 +72,7 @@ __all__ = [
     "emulation_gain_function",
     "emulation_gains",
     "emulation_voltage_expression",
+    "export_c",
     "feasible_damping_intervals",
     "feel_lqr_design",
     "feel_lqr_weights",

@@ -256,11 +256,12 @@ def _load_subcommands() -> None:
     """Import the study/design modules that register extra subcommands."""
     if _REGISTRY:
         return
-    from rwsteer import cli_design
+    from rwsteer import cli_design, cli_export
     from rwsteer.studies import cli_commands
 
     _REGISTRY.append(cli_design.register)
     _REGISTRY.append(cli_design.register_certify)
+    _REGISTRY.append(cli_export.register)
     _REGISTRY.extend(cli_commands())
 
 
