@@ -375,7 +375,9 @@ def casadi_external(tmp_path_factory: pytest.TempPathFactory) -> dict[str, ca.Fu
     p=physical_parameters(),
     v=st.floats(0.5, 60.0),
     c_ratio=st.floats(0.3, 2.0),
-    d=st.floats(0.0, 20.0),
+    # no subnormal dampings: they carry no relative precision, so a relative
+    # tolerance on the phi_dot gain would be meaningless there
+    d=st.one_of(st.just(0.0), st.floats(1e-9, 20.0)),
     convention=st.sampled_from(["iso", "paper"]),
     bec=st.booleans(),
 )
