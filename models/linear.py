@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._casadi_call import call_numeric
 from .parameters import ParameterError, Parameters, validate_speed, validate_speeds
 from .symbolic import STATE_UNITS, check_convention, check_system, symbolic_system
 
@@ -221,7 +222,7 @@ def _evaluate(
     """Evaluate the linearisation for N points; returns stacked (N, r, c) arrays."""
     n = speeds.shape[0]
     fn = _mapped(name, convention, n)
-    out = fn(speeds.reshape(1, n), pmat.T)
+    out = call_numeric(fn, speeds.reshape(1, n), pmat.T)
     result = []
     for M in out:
         arr = np.asarray(M.full() if hasattr(M, "full") else M, dtype=float)

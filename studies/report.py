@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import math
 import platform
 import sys
@@ -16,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
-from .._io import staged_output_dir, write_bytes, write_csv, write_json, write_text
+from .._io import figure_bytes, staged_output_dir, write_bytes, write_csv, write_json, write_text
 from ..models.parameters import parameter_specs
 
 if TYPE_CHECKING:
@@ -85,10 +84,7 @@ def render_figures(result: SweepResult) -> dict[str, tuple[bytes, bytes]]:
         if stem == "schedule" and result.schedule is None and "emulation" not in result.designs:
             continue
         fig = getattr(result, method)()
-        png, svg = io.BytesIO(), io.BytesIO()
-        fig.savefig(png, format="png", dpi=110)
-        fig.savefig(svg, format="svg", metadata={"Date": None})
-        out[stem] = (png.getvalue(), svg.getvalue())
+        out[stem] = (figure_bytes(fig, "png", dpi=100), figure_bytes(fig, "svg"))
     return out
 
 

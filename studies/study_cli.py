@@ -40,8 +40,14 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _default_out(vehicle: str) -> str:
+    """``results/<vehicle>-<UTC timestamp>``, with ``-2``, ``-3``... if that exists."""
     stem = Path(vehicle).stem if vehicle.endswith(".toml") else vehicle
-    return f"results/{stem}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
+    base = f"results/{stem}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
+    out, k = base, 1
+    while Path(out).exists():
+        k += 1
+        out = f"{base}-{k}"
+    return out
 
 
 def _cmd_study(args: argparse.Namespace) -> int:

@@ -70,6 +70,9 @@ SETTLING_BAND: Final = 0.02
 STEP_SAMPLES: Final = 1500
 """Time steps of each step response (its horizon adapts to the slowest mode)."""
 
+STEP_CHUNK: Final = 256
+"""Systems propagated together (bounds the memory of the step responses to ~20 MB)."""
+
 ROBUSTNESS_ITERATIONS: Final = 12
 """Bisection steps of the robustness search (resolution ``max / 2¹²``)."""
 
@@ -230,7 +233,10 @@ class SweepResult:
                 for m in METRICS:
                     val = d.metrics[m.name][k]
                     if m.unit == "bool":
-                        row[m.name] = None if val is None else bool(val)
+                        undefined = val is None or (
+                            isinstance(val, float | np.floating) and math.isnan(val)
+                        )
+                        row[m.name] = None if undefined else bool(val)
                     else:
                         f = float(val)
                         row[m.name] = f if math.isfinite(f) else None
@@ -422,7 +428,26 @@ def _step_metrics(
     stable = abscissa < 0
     if not stable.any():
         return out
-    idx = np.flatnonzero(stable)
+    # chunks bound the memory: each system's response holds (STEP_SAMPLES + 1) x 6 values
+    for idx in np.array_split(np.flatnonzero(stable), max(1, int(stable.sum()) // STEP_CHUNK + 1)):
+        if idx.size:
+            _step_chunk(out, idx, A, B, C, y_ss, abscissa, amplitude, params, steer_by_wire)
+    return out
+
+
+def _step_chunk(
+    out: dict[str, FloatArray],
+    idx: NDArray[np.intp],
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    y_ss: FloatArray,
+    abscissa: FloatArray,
+    amplitude: float,
+    params: Parameters,
+    steer_by_wire: bool,
+) -> None:
+    """Step metrics of the stable systems ``idx``, written into ``out``."""
     t, y = _propagate(A[idx], B[idx], C[idx], _horizons(-abscissa[idx]))
     r = y[:, :, 1]
     r_final = y_ss[idx, 1]
@@ -445,7 +470,6 @@ def _step_metrics(
         out["peak_voltage"][idx] = vmax
         out["peak_current"][idx] = imax
         out["within_supply"][idx] = (vmax <= params.U_max).astype(float)
-    return out
 
 
 def _horizons(decay: FloatArray) -> FloatArray:
@@ -519,6 +543,13 @@ def _robustness(
 
 
 # ---------------------------------------------------------------------- the study
+def _real(name: str, value: object, unit: str) -> float:
+    """``value`` as float; booleans, strings and other types are refused by name."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(f"{name} = {value!r} is not a real number [{unit}]")
+    return float(value)
+
+
 def _check_designs(designs: Sequence[str]) -> tuple[str, ...]:
     if isinstance(designs, str):
         designs = [d.strip() for d in designs.split(",") if d.strip()]
@@ -590,14 +621,14 @@ def speed_sweep(
     if not isinstance(region, PoleRegion):
         raise ParameterError(f"region must be a PoleRegion, got {type(region).__name__}")
     chosen = _check_designs(designs)
-    d_fixed = back_emf_damping(P) if damping is None else float(damping)
+    d_fixed = back_emf_damping(P) if damping is None else _real("damping", damping, "N m s/rad")
     if not (math.isfinite(d_fixed) and d_fixed >= 0):
         raise ParameterError(f"damping = {damping!r} N m s/rad; allowed: finite, >= 0")
-    if not (
-        isinstance(step_torque, int | float) and math.isfinite(step_torque) and step_torque > 0
-    ):
+    torque = _real("step_torque", step_torque, "N m")
+    if not (math.isfinite(torque) and torque > 0):
         raise ParameterError(f"step_torque = {step_torque!r} N m; allowed: finite, > 0")
-    if not (isinstance(robustness_max, int | float) and 0 < robustness_max < 1):
+    rmax = _real("robustness_max", robustness_max, "1")
+    if not 0 < rmax < 1:
         raise ParameterError(f"robustness_max = {robustness_max!r}; allowed: in (0, 1)")
     report = progress or (lambda stage, frac: None)
 
@@ -632,11 +663,11 @@ def speed_sweep(
         metrics: dict[str, NDArray[Any]] = dict(_modal_metrics(poles, region))
         static, y_ss = _static_metrics(A_cl, B_tau, C)
         metrics.update(static)
-        metrics.update(_step_metrics(A_cl, B_tau, C, y_ss, step_torque, P, name in STEER_BY_WIRE))
+        metrics.update(_step_metrics(A_cl, B_tau, C, y_ss, torque, P, name in STEER_BY_WIRE))
         sys_name = name if name in ("fws-column", "rws-column") else "sbw"
         dF, dR = _stiffness_directions(sys_name, P, v)
         metrics["robustness"] = _robustness(
-            A_cl, dF, dR, region, robustness_max, metrics["in_region"].astype(bool)
+            A_cl, dF, dR, region, rmax, metrics["in_region"].astype(bool)
         )
         results[name] = DesignSweep(
             name=name,
@@ -664,8 +695,8 @@ def speed_sweep(
         designs=ordered,
         schedule=schedule,
         fixed_damping=d_fixed,
-        step_torque=float(step_torque),
-        robustness_max=float(robustness_max),
+        step_torque=torque,
+        robustness_max=rmax,
         steps=steps,
     )
 

@@ -24,6 +24,7 @@ __all__ = [
     "OutputExistsError",
     "atomic_open",
     "cleanup_partials",
+    "figure_bytes",
     "prepare_output_dir",
     "save_figure",
     "staged_output_dir",
@@ -146,11 +147,19 @@ def save_figure(fig: Any, stem: str | Path, formats: Sequence[str] = ("png", "sv
     """
     written = []
     for fmt in formats:
-        buf = io.BytesIO()
-        metadata = {"Date": None} if fmt == "svg" else {}
-        fig.savefig(buf, format=fmt, dpi=150, metadata=metadata)
-        written.append(write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue()))
+        written.append(write_bytes(Path(f"{stem}.{fmt}"), figure_bytes(fig, fmt)))
     return written
+
+
+def figure_bytes(fig: Any, fmt: str, *, dpi: int = 150) -> bytes:
+    """A matplotlib figure rendered to bytes; SVGs are reproducible (fixed id salt, no date)."""
+    import matplotlib
+
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.hashsalt": "rwsteer"}):
+        metadata = {"Date": None} if fmt == "svg" else {}
+        fig.savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
+    return buf.getvalue()
 
 
 STAGING_PREFIX = ".rwsteer-staging-"

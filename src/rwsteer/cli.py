@@ -266,4 +266,8 @@ def _load_subcommands() -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # Run through the imported module, not this __main__ copy, so that the exception
+    # classes raised by the subcommands are the ones main() catches.
+    from rwsteer.cli import main as _main  # noqa: PLW0406 - deliberate, see above
+
+    sys.exit(_main())
