@@ -118,6 +118,21 @@ def _mapped_gain_function(convention: str, back_emf_compensation: bool, n: int) 
     return fn.map(n, "serial")
 
 
+def _damping_array(damping: ArrayLike, n: int) -> FloatArray:
+    """``damping`` as ``(n,)`` floats: a scalar or one value per speed, never booleans."""
+    raw = np.asarray(damping)
+    if raw.dtype == bool or raw.dtype.kind not in "iuf":
+        raise ParameterError(
+            f"damping = {damping!r} is not allowed; allowed: real numbers [N m s/rad], "
+            "a scalar or one per speed"
+        )
+    if raw.ndim > 1 or (raw.ndim == 1 and raw.shape[0] not in (1, n)):
+        raise ParameterError(
+            f"damping has shape {raw.shape} for {n} speeds; allowed: a scalar or shape ({n},)"
+        )
+    return np.broadcast_to(raw.astype(float).reshape(-1), (n,)).copy()
+
+
 def _check_damping(d: FloatArray) -> None:
     bad = ~np.isfinite(d) | (d < 0)
     if bad.any():
@@ -163,10 +178,13 @@ def emulation_gains(
         Gains, shape ``(N, 4)`` (``(N, 5)`` with ``full``), ``u = −K x`` [V per state unit].
     """
     v = validate_speeds(speeds)
-    d = np.broadcast_to(np.asarray(damping, dtype=float), v.shape).astype(float)
+    d = _damping_array(damping, v.shape[0])
     _check_damping(d)
     c = params.C_F if C_F_hat is None else C_F_hat
-    if isinstance(c, bool) or not isinstance(c, int | float) or not np.isfinite(c) or c <= 0:
+    real = isinstance(c, int | float | np.integer | np.floating) and not isinstance(c, bool)
+    if not real:
+        raise ParameterError(f"C_F_hat = {c!r} is not a real number [N/rad]")
+    if not (np.isfinite(c) and c > 0):
         raise ParameterError(f"C_F_hat = {c!r} N/rad is not allowed; allowed: finite, > 0")
     n = v.shape[0]
     fn = _mapped_gain_function(convention, back_emf_compensation, n)
