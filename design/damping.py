@@ -30,6 +30,7 @@ from scipy.optimize import minimize_scalar
 
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError, Parameters, validate_speeds
+from ._damping_batch import solve_damping_batch
 from .emulation import emulation_gains
 from .regions import PoleRegion
 
@@ -71,14 +72,38 @@ def _compose(coeffs: ArrayLike, a: complex, b: complex) -> NDArray[np.complex128
     return out
 
 
-def _real_roots(coeffs: ArrayLike, *, nonnegative: bool) -> FloatArray:
-    c = np.trim_zeros(np.real_if_close(np.asarray(coeffs)), "f")
-    c = np.asarray(c, dtype=float)
+def _trim_leading(c: ArrayLike, rmax: float) -> FloatArray:
+    """Coefficients (highest first) deflated of roots beyond ``rmax`` caused by round-off.
+
+    Exact zeros of the characteristic-polynomial difference ``q`` come out of floating
+    point as tiny numbers; as leading coefficients they make ``np.roots`` return
+    spurious huge roots and degrade the others (~1e-3). A leading coefficient is dropped
+    while the root-magnitude bound ``max_k |c_k / c_0|^(1/k)`` exceeds ``rmax``: roots
+    that large cannot be boundary points of interest (``rmax`` is far beyond every
+    closed-loop pole of the search range), so deflating them loses nothing. The test
+    is scale-free, unlike a threshold relative to the largest coefficient, which would
+    drop genuine leading coefficients of polynomials with widely spread roots.
+    """
+    a = np.asarray(c, dtype=float)
+    while a.size > 1:
+        if a[0] == 0.0:
+            a = a[1:]
+            continue
+        k = np.arange(1, a.size)
+        with np.errstate(divide="ignore", over="ignore"):
+            bound = float(np.max(np.abs(a[1:] / a[0]) ** (1.0 / k)))
+        if bound > rmax:
+            a = a[1:]
+        else:
+            break
+    return a
+
+
+def _real_roots(coeffs: ArrayLike, *, nonnegative: bool, rmax: float) -> FloatArray:
+    c = _trim_leading(np.real_if_close(np.asarray(coeffs)), rmax)
     if c.size <= 1:
         return np.zeros(0)
     scale = np.max(np.abs(c))
-    if scale == 0:
-        return np.zeros(0)
     roots = np.roots(c / scale)
     keep = np.abs(roots.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(roots))
     r: FloatArray = roots.real[keep]
@@ -98,14 +123,22 @@ def _candidates_on_curve(p0: FloatArray, q: FloatArray, points: ArrayLike) -> li
     return out
 
 
-def _boundary_candidates(p0: FloatArray, q: FloatArray, region: PoleRegion) -> list[float]:
-    """Every ``d`` at which a root of ``p₀ + d q`` lies on the region boundary."""
+def _boundary_candidates(
+    p0: FloatArray, q: FloatArray, region: PoleRegion, pole_bound: float = math.inf
+) -> list[float]:
+    """Every ``d`` at which a root of ``p₀ + d q`` lies on the region boundary.
+
+    ``pole_bound`` bounds every closed-loop pole magnitude over the search range [1/s];
+    polynomial roots beyond ``1e4`` times it are treated as round-off (see
+    :func:`_trim_leading`).
+    """
     cands: list[float] = []
+    rmax = 1e4 * (1.0 + region.decay + pole_bound)
     # decay line s = -σ + jω, ω >= 0 (the polynomial has real coefficients: symmetric)
     P = _compose(p0, -region.decay, 1j)
     Q = _compose(q, -region.decay, 1j)
     F = np.polymul(P, np.conj(Q)).imag
-    w = _real_roots(F, nonnegative=True)
+    w = _real_roots(F, nonnegative=True, rmax=rmax)
     cands += _candidates_on_curve(p0, q, -region.decay + 1j * w)
     # damping ray s = ρ e^{jψ}, ψ = π − arccos ζ
     if region.damping > 0:
@@ -115,7 +148,7 @@ def _boundary_candidates(p0: FloatArray, q: FloatArray, region: PoleRegion) -> l
         P = _compose(p0, 0.0, e)
         Q = _compose(q, 0.0, e)
         F = np.polymul(P, np.conj(Q)).imag
-        rho = _real_roots(F, nonnegative=True)
+        rho = _real_roots(F, nonnegative=True, rmax=rmax)
         cands += _candidates_on_curve(p0, q, rho * e)
     # frequency circle s = ω z, |z| = 1: P(ωz) Q(ω/z) − P(ω/z) Q(ωz) = 0, times z^n
     if math.isfinite(region.frequency):
@@ -127,7 +160,7 @@ def _boundary_candidates(p0: FloatArray, q: FloatArray, region: PoleRegion) -> l
         Pr = np.concatenate([np.zeros(n + 1 - len(Pz)), Pz])[::-1]
         Qr = np.concatenate([np.zeros(n + 1 - len(Qz)), Qz])[::-1]
         G = np.asarray(np.polyadd(np.polymul(Pz, Qr), -np.polymul(Pr, Qz)), dtype=float)
-        G = np.trim_zeros(G, "f")
+        G = _trim_leading(G, 1e6)  # z = s / ω: only |z| close to 1 matters
         gmax = float(np.max(np.abs(G))) if G.size > 1 else 0.0
         if gmax > 0.0:
             z = np.roots(G / gmax)
@@ -146,6 +179,10 @@ def _affine_charpoly(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatAr
     nA, nM = np.linalg.norm(A0), np.linalg.norm(M)
     c = nA / nM if nM > 0 else 1.0  # exact for any c (affine in d); c balances round-off
     q = (np.real(np.poly(A0 + c * M)) - p0) / c
+    # known exactly: the monic s^n term does not depend on d, and the s^(n-1)
+    # coefficient of det(sI - A0 - dM) is -tr(A0) - d tr(M)
+    q[0] = 0.0
+    q[1] = -float(np.trace(M))
     return p0, q
 
 
@@ -179,7 +216,8 @@ def feasible_damping_intervals(
     if np.linalg.matrix_rank(M) > 1:
         raise ParameterError("M must have rank one for the exact boundary method")
     p0, q = _affine_charpoly(A0, M)
-    cands = [c for c in _boundary_candidates(p0, q, region) if lo < c < hi]
+    bound = float(np.linalg.norm(A0, 2) + hi * np.linalg.norm(M, 2))
+    cands = [c for c in _boundary_candidates(p0, q, region, bound) if lo < c < hi]
     grid = np.unique(np.array([lo, *cands, hi]))
     intervals: list[tuple[float, float]] = []
     for a, b in itertools.pairwise(grid):
@@ -338,21 +376,59 @@ def emulation_closed_loop_family(
     return A0, M, Bu, K0, K1
 
 
+def breakaway_dampings(A0: FloatArray, M: FloatArray, lo: float, hi: float) -> list[float]:
+    """Dampings in ``[lo, hi]`` where two closed-loop poles meet (root-locus breakaways).
+
+    There ``p₀ + d q`` has a double root ``s``: ``p₀′ q − p₀ q′ = 0`` and
+    ``d = −p₀(s)/q(s)`` real. The region margin has a cusp there (two poles meeting
+    on the real axis is often the best-damped configuration), which a grid can step
+    over, so the best-margin search evaluates these points too.
+    """
+    p0, q = _affine_charpoly(np.asarray(A0, dtype=float), np.asarray(M, dtype=float))
+    W = np.asarray(
+        np.polyadd(np.polymul(np.polyder(p0), q), -np.polymul(p0, np.polyder(q))), dtype=float
+    )
+    bound = float(np.linalg.norm(A0, 2) + hi * np.linalg.norm(M, 2))
+    c = _trim_leading(W, 1e4 * (1.0 + bound))
+    if c.size <= 1:
+        return []
+    roots = np.roots(c / np.max(np.abs(c)))
+    return [d for d in _candidates_on_curve(p0, q, roots) if lo <= d <= hi]
+
+
 def _best_margin(A0: FloatArray, M: FloatArray, region: PoleRegion, lo: float, hi: float) -> float:
     grid = np.linspace(lo, hi, 201)
     margins = np.array([region.margin(np.linalg.eigvals(A0 + d * M)) for d in grid])
+    return _refine_best_margin(A0, M, region, lo, hi, grid, margins)
+
+
+def _refine_best_margin(
+    A0: FloatArray,
+    M: FloatArray,
+    region: PoleRegion,
+    lo: float,
+    hi: float,
+    grid: FloatArray,
+    margins: FloatArray,
+) -> float:
+    """Best margin from a grid: refine around the best grid point, compare breakaways."""
     k = int(np.argmax(margins))
+    best_d, best_m = float(grid[k]), float(margins[k])
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    if b <= a:
-        return float(grid[k])
-    res = minimize_scalar(
-        lambda d: -region.margin(np.linalg.eigvals(A0 + d * M)),
-        bounds=(a, b),
-        method="bounded",
-        options={"xatol": 1e-9 * max(1.0, hi)},
-    )
-    d_best = float(res.x)
-    return d_best if -res.fun >= margins[k] else float(grid[k])
+    if b > a:
+        res = minimize_scalar(
+            lambda d: -region.margin(np.linalg.eigvals(A0 + d * M)),
+            bounds=(a, b),
+            method="bounded",
+            options={"xatol": 1e-9 * max(1.0, hi)},
+        )
+        if -res.fun >= best_m:
+            best_d, best_m = float(res.x), float(-res.fun)
+    for d in breakaway_dampings(A0, M, lo, hi):
+        m = region.margin(np.linalg.eigvals(A0 + d * M))
+        if m > best_m:
+            best_d, best_m = d, m
+    return best_d
 
 
 def _solve_one(
@@ -444,24 +520,20 @@ def damping_schedule(
         back_emf_compensation=back_emf_compensation,
         convention=convention,
     )
-    n = v.shape[0]
-    d = np.empty(n)
-    feas = np.empty(n, dtype=bool)
-    ints: list[tuple[tuple[float, float], ...]] = []
-    for k in range(n):
-        d[k], feas[k], iv = _solve_one(A0[k], M[k], region, lo, hi)
-        ints.append(iv)
-    Acl = A0 + d[:, None, None] * M
-    poles = sorted_poles(np.linalg.eigvals(Acl))
-    margin = np.array([region.margin(p) for p in poles])
+    # All speeds at once (see rwsteer.design._damping_batch); row k equals
+    # _solve_one(A0[k], M[k], region, lo, hi), the per-point reference.
+    sol = solve_damping_batch(A0, M, region, lo, hi, polish=_polish_lower_end)
+    d = sol.damping
+    poles = sorted_poles(sol.eigenvalues)
+    margin = region.distances(poles).min(axis=-1)
     return DampingSchedule(
         speeds=v,
         damping=d,
-        feasible=feas,
+        feasible=sol.feasible,
         margin=margin,
         K=K0 + d[:, None] * K1,
         poles=poles,
-        intervals=tuple(ints),
+        intervals=sol.intervals,
         region=region,
         d_range=(lo, hi),
     )
