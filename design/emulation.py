@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..models._casadi_call import call_numeric
+from ..models._casadi_call import evaluate_dense
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import check_convention, parameter_symbols, rear_steer_sign
 
@@ -189,8 +189,8 @@ def emulation_gains(
     n = v.shape[0]
     fn = _mapped_gain_function(convention, back_emf_compensation, n)
     p = np.tile(np.asarray(params.as_vector()).reshape(-1, 1), (1, n))
-    out = call_numeric(fn, v.reshape(1, n), np.full((1, n), float(c)), d.reshape(1, n), p)
-    K: FloatArray = np.asarray(out.full(), dtype=float).reshape(n, 4)
+    (out,) = evaluate_dense(fn, [v.reshape(1, n), np.full((1, n), float(c)), d.reshape(1, n), p])
+    K: FloatArray = out.reshape(n, 4)  # (1, 4n) row of the mapped gains
     if full:
         K = np.hstack([K, np.zeros((n, 1))])
     return K

@@ -1,41 +1,48 @@
-"""Calling CasADi functions without losing Ctrl-C or SIGTERM.
+"""Evaluating CasADi functions on numpy data without DM conversions.
 
-CasADi's Python conversion of numpy arguments catches every exception in a bare
-``except`` clause; a ``KeyboardInterrupt`` raised by a signal handler while it runs is
-swallowed and the call may go on with wrong arguments. :func:`call_numeric` therefore
-records SIGINT/SIGTERM during the call (main thread only) and re-delivers the first one
-afterwards, so the interrupt reaches the caller as usual, after a completed call.
+CasADi's Python conversion of numpy arguments (``DM_from_array``) catches every
+exception in a bare ``except`` clause, so a ``KeyboardInterrupt`` raised by a signal
+handler while it runs is swallowed and the call may go on with wrong arguments; it is
+also slower than the evaluation itself for large mapped functions. The numeric paths
+therefore evaluate through :meth:`casadi.Function.buffer`, straight between numpy
+arrays.
 """
 
 from __future__ import annotations
 
-import signal
-import threading
-from collections.abc import Callable
-from types import FrameType
 from typing import Any
 
-__all__ = ["call_numeric"]
-
-_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+__all__ = ["evaluate_dense"]
 
 
-def call_numeric(fn: Callable[..., Any], *args: Any) -> Any:
-    """``fn(*args)`` with SIGINT/SIGTERM deferred until the call has returned."""
-    if threading.current_thread() is not threading.main_thread():
-        return fn(*args)
-    pending: list[int] = []
+def evaluate_dense(fn: Any, args: list[Any]) -> list[Any]:
+    """Evaluate a CasADi function with dense numpy inputs straight into numpy outputs.
 
-    def record(signum: int, frame: FrameType | None) -> None:
-        pending.append(signum)
+    Uses :meth:`casadi.Function.buffer` (no ``DM`` conversions, which cost more than
+    the evaluation itself for large mapped functions). Every input must have the
+    function's input shape; outputs must be dense (the models wrap them in
+    ``ca.densify``). Returns 2-D float arrays of the output shapes.
+    """
+    import numpy as np
 
-    previous = {s: signal.getsignal(s) for s in _SIGNALS}
-    for s in _SIGNALS:
-        signal.signal(s, record)
-    try:
-        return fn(*args)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        if pending:
-            signal.raise_signal(pending[0])
+    buf, f_eval = fn.buffer()
+    inputs = []
+    for i, a in enumerate(args):
+        arr = np.asarray(a, dtype=float)
+        if arr.ndim < 2:
+            arr = arr.reshape(fn.size1_in(i), fn.size2_in(i))
+        if arr.shape != (fn.size1_in(i), fn.size2_in(i)):
+            raise ValueError(f"input {i} has shape {arr.shape}, expected {fn.size_in(i)}")
+        flat = np.ascontiguousarray(arr.ravel(order="F"))  # CasADi is column-major
+        inputs.append(flat)
+        buf.set_arg(i, memoryview(flat))  # type: ignore[arg-type]  # ndarray is a buffer
+    outputs = []
+    for j in range(fn.n_out()):
+        if fn.nnz_out(j) != fn.numel_out(j):
+            raise ValueError(f"output {j} of {fn.name()} is sparse; wrap it in ca.densify")
+        out = np.zeros(fn.numel_out(j))
+        outputs.append(out)
+        buf.set_res(j, memoryview(out))  # type: ignore[arg-type]  # ndarray is a buffer
+    f_eval()
+    del inputs  # kept alive until after the evaluation
+    return [o.reshape(fn.size2_out(j), fn.size1_out(j)).T for j, o in enumerate(outputs)]

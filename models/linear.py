@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._casadi_call import call_numeric
+from ._casadi_call import evaluate_dense
 from .parameters import ParameterError, Parameters, validate_speed, validate_speeds
 from .symbolic import STATE_UNITS, check_convention, check_system, symbolic_system
 
@@ -222,10 +222,9 @@ def _evaluate(
     """Evaluate the linearisation for N points; returns stacked (N, r, c) arrays."""
     n = speeds.shape[0]
     fn = _mapped(name, convention, n)
-    out = call_numeric(fn, speeds.reshape(1, n), pmat.T)
+    out = evaluate_dense(fn, [speeds.reshape(1, n), pmat.T])
     result = []
-    for M in out:
-        arr = np.asarray(M.full() if hasattr(M, "full") else M, dtype=float)
+    for arr in out:
         rows, cols = arr.shape[0], arr.shape[1] // n
         result.append(arr.reshape(rows, n, cols).transpose(1, 0, 2))
     A, B, C, D = result

@@ -320,7 +320,7 @@ def test_run_killed_while_computing_leaves_nothing(
     run.wait_for("design rws-column")  # the sweep is under way (the bar is on the tty)
     assert "\r[" in run.buffer
     # Signal in the middle of the design's computation, not on the CasADi call that
-    # follows the progress report at once (see the CasADi signal test below).
+    # follows the progress report at once (see the CasADi conversion test below).
     time.sleep(0.3)
     assert run.proc.poll() is None  # still computing (781 speeds take seconds)
     run.proc.send_signal(sig)
@@ -334,24 +334,41 @@ def test_run_killed_while_computing_leaves_nothing(
     assert list(tmp_path.iterdir()) == []  # not even a staging folder: nothing was written
 
 
-def test_ctrl_c_during_casadi_argument_conversion_is_not_lost() -> None:
-    """Deliver SIGINT exactly inside CasADi's numpy-to-DM conversion (via a profile hook)."""
-    from rwsteer.models import linearize_sweep
+def test_numeric_casadi_path_has_no_signal_swallowing_conversion() -> None:
+    """CasADi's numpy-to-DM conversion (DM_from_array) wraps its work in a bare
+    ``except`` and swallows a KeyboardInterrupt raised inside it. The numeric path
+    evaluates through ``Function.buffer`` instead, so that conversion never runs, and a
+    SIGINT during the evaluation reaches the caller."""
+    from rwsteer.design import emulation_gains
+    from rwsteer.models import Parameters, linearize_sweep
+
+    # build and cache the symbolic functions first: their one-time construction does
+    # convert constants to DM, the repeated numeric evaluations must not
+    linearize_sweep("sbw", [5.0, 10.0, 15.0])
+    emulation_gains(Parameters.reference(), [5.0, 10.0], 1.0)
+    conversions: list[str] = []
+
+    def watch(frame: FrameType, event: str, arg: object) -> None:
+        if event in ("call", "c_call") and frame.f_code.co_name == "DM_from_array":
+            conversions.append(frame.f_code.co_name)
+
+    sys.setprofile(watch)
+    try:
+        linearize_sweep("sbw", [5.0, 10.0, 15.0])
+        emulation_gains(Parameters.reference(), [5.0, 10.0], 1.0)
+    finally:
+        sys.setprofile(None)
+    assert conversions == []
 
     landed: list[bool] = []
 
-    def hook(frame: FrameType, event: str, arg: object) -> None:
-        if (
-            not landed
-            and event == "c_call"
-            and frame.f_code.co_name == "DM_from_array"
-            and getattr(arg, "__name__", "") == "astype"
-        ):
+    def interrupt(frame: FrameType, event: str, arg: object) -> None:
+        if not landed and event == "c_call" and frame.f_code.co_name == "evaluate_dense":
             landed.append(True)
-            signal.raise_signal(signal.SIGINT)  # the signal arrives at this very moment
+            signal.raise_signal(signal.SIGINT)  # arrives in the middle of the evaluation
 
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    sys.setprofile(hook)
+    sys.setprofile(interrupt)
     try:
         with pytest.raises(KeyboardInterrupt):
             linearize_sweep("sbw", [5.0, 10.0, 15.0])
