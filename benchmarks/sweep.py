@@ -100,13 +100,14 @@ def batched(params: Parameters, speeds: np.ndarray) -> dict[str, np.ndarray]:
 
     Ke = emulation_gains(params, speeds, d_fix)
     sched = damping_schedule(params, speeds, DEFAULT_REGION)
-    K_lqr, _, _ = lqr_design(params, speeds)
-    K_feel, _, _ = feel_lqr_design(params, speeds, damping=d_fix)
+    # the LQR designs return their verified closed-loop poles E; no second eigvals
+    K_lqr, _, E_lqr = lqr_design(params, speeds)
+    K_feel, _, E_feel = feel_lqr_design(params, speeds, damping=d_fix)
     return {
         "K_lqr": K_lqr,
         "K_feel": K_feel,
-        "poles_lqr": poles(K_lqr),
-        "poles_feel": poles(K_feel),
+        "poles_lqr": E_lqr,
+        "poles_feel": E_feel,
         "poles_emul": poles(Ke),
         "d_opt": sched.damping,
     }

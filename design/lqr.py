@@ -21,13 +21,26 @@ Solvers
 -------
 * :func:`lqr` solves one ARE with :func:`scipy.linalg.solve_continuous_are` (generalised
   Schur method on the extended pencil, with the cross term ``s = N``).
-* :func:`lqr_batch` solves ``M`` AREs without a Python loop over the points: the
-  batched eigen-decomposition of the stacked Hamiltonian matrices
-  ``H = [[Ã, −B R⁻¹ Bᵀ], [−Q̃, −Ãᵀ]]`` (``Ã = A − B R⁻¹ Nᵀ``, ``Q̃ = Q − N R⁻¹ Nᵀ``)
-  gives the stable invariant subspace ``[U₁; U₂]`` and ``S = U₂ U₁⁻¹``; Newton–Kleinman
-  steps (batched Lyapunov solves in Kronecker form) then polish ``S`` to rounding
-  level. Every point is checked (relative ARE residual, closed-loop stability); points
-  that fail fall back to :func:`lqr` individually, and the count is reported.
+* :func:`lqr_batch` solves ``M`` AREs without a Python loop over the points, in up to
+  three stages, each on the points the previous one rejected:
+
+  1. single input (``m = 1``, the steer-by-wire case): spectral factorisation. The
+     closed-loop poles are the stable roots of the symmetric root locus
+     ``p(s) p(−s) + n(−s)ᵀ Q̃ n(s) / r`` (an even polynomial, so a degree-``n``
+     polynomial in ``s²`` whose roots are batched ``n × n`` companion eigenvalues),
+     the gain follows from the closed-loop polynomial by Ackermann's formula and
+     ``S`` from one Lyapunov solve (the cost of that gain, which is a Newton–Kleinman
+     step). A point is accepted only at rounding-level residual (after at most one
+     extra Newton step); the derivation is in ``_single_input_solution``.
+  2. the batched eigen-decomposition of the stacked Hamiltonian matrices
+     ``H = [[Ã, −B R⁻¹ Bᵀ], [−Q̃, −Ãᵀ]]`` (``Ã = A − B R⁻¹ Nᵀ``, ``Q̃ = Q − N R⁻¹ Nᵀ``)
+     gives the stable invariant subspace ``[U₁; U₂]`` and ``S = U₂ U₁⁻¹``;
+     Newton–Kleinman steps then polish ``S`` to rounding level.
+  3. :func:`lqr` point by point.
+
+  Lyapunov equations are solved as batched linear systems in the ``n(n+1)/2`` entries
+  of the symmetric unknown. Every point is checked (relative ARE residual, closed-loop
+  stability), and :class:`LqrBatchInfo` reports which stage solved which point.
 
 Residual measure
 ----------------
@@ -46,6 +59,7 @@ law of :mod:`rwsteer.design.emulation`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -130,8 +144,10 @@ def _finite_array(name: str, value: object) -> FloatArray:
     return arr
 
 
-def _stack(name: str, value: object, tail: tuple[int, int], M: int) -> FloatArray:
-    """``value`` as a stack ``(M, *tail)``: shared ``tail`` or stacked ``(M, *tail)``.
+def _stack_shared(
+    name: str, value: object, tail: tuple[int, int], M: int
+) -> tuple[FloatArray, bool]:
+    """``value`` as ``(1, *tail)`` (shared, flag ``True``) or ``(M, *tail)`` (stacked).
 
     A scalar is accepted for a ``(1, 1)`` tail (a single-input ``R``).
     """
@@ -139,29 +155,41 @@ def _stack(name: str, value: object, tail: tuple[int, int], M: int) -> FloatArra
     if arr.ndim == 0 and tail == (1, 1):
         arr = arr.reshape(1, 1)
     if arr.shape == tail:
-        return np.broadcast_to(arr, (M, *tail)).copy()
+        return arr[None], True
     if arr.shape == (M, *tail):
-        return arr
+        return arr, False
     raise ParameterError(
         f"{name} has shape {arr.shape}; allowed: {tail} (shared) or {(M, *tail)} (stacked)"
         + (" or a scalar" if tail == (1, 1) else "")
     )
 
 
+def _stack(name: str, value: object, tail: tuple[int, int], M: int) -> FloatArray:
+    """``value`` as a stack ``(M, *tail)``: shared ``tail`` or stacked ``(M, *tail)``.
+
+    A scalar is accepted for a ``(1, 1)`` tail (a single-input ``R``).
+    """
+    arr, shared = _stack_shared(name, value, tail, M)
+    return np.broadcast_to(arr, (M, *tail)).copy() if shared else arr
+
+
 def _point(k: int, M: int) -> str:
     return f"[{k}]" if M > 1 else ""
 
 
-def _check_symmetric(name: str, X: FloatArray) -> FloatArray:
+def _check_symmetric(name: str, X: FloatArray, M: int | None = None) -> FloatArray:
+    """Symmetrised ``X``; raises if it is not symmetric. ``M`` labels the points in the
+    message (default: ``X.shape[0]``; a shared matrix checked once is labelled with the
+    stack size it stands for)."""
     scale = np.abs(X).max(axis=(-2, -1))
     asym = np.abs(X - np.swapaxes(X, -1, -2)).max(axis=(-2, -1))
     bad = asym > _SYMMETRY_RTOL * np.maximum(scale, np.finfo(float).tiny)
     if bad.any():
         k = int(np.argmax(bad))
         raise ParameterError(
-            f"{name}{_point(k, X.shape[0])} is not symmetric: max|{name} − {name}ᵀ| = "
-            f"{asym[k]:.3g} with max|{name}| = {scale[k]:.3g}; allowed: symmetric "
-            f"(relative asymmetry <= {_SYMMETRY_RTOL:g})"
+            f"{name}{_point(k, X.shape[0] if M is None else M)} is not symmetric: "
+            f"max|{name} − {name}ᵀ| = {asym[k]:.3g} with max|{name}| = {scale[k]:.3g}; "
+            f"allowed: symmetric (relative asymmetry <= {_SYMMETRY_RTOL:g})"
         )
     out: FloatArray = 0.5 * (X + np.swapaxes(X, -1, -2))
     return out
@@ -170,7 +198,11 @@ def _check_symmetric(name: str, X: FloatArray) -> FloatArray:
 def _validate(
     A: object, B: object, Q: object, R: object, N: object | None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Check and stack one problem or many; returns ``A, B, Q, R, N`` as ``(M, ...)``."""
+    """Check and stack one problem or many; returns ``A, B, Q, R, N`` as ``(M, ...)``.
+
+    Shared weights are checked once; the checks run over the stack only where a weight
+    is stacked.
+    """
     a = _finite_array("A", A)
     if a.ndim == 2:
         a = a[None]
@@ -193,11 +225,20 @@ def _validate(
     if b.shape[0] != M:
         raise ParameterError(f"B has {b.shape[0]} stacked matrices for {M} matrices A")
     m = b.shape[2]
-    q = _check_symmetric("Q", _stack("Q", Q, (n, n), M))
-    r = _check_symmetric("R", _stack("R", R, (m, m), M))
-    nn = np.zeros((M, n, m)) if N is None else _stack("N", N, (n, m), M)
+    q, q_shared = _stack_shared("Q", Q, (n, n), M)
+    q = _check_symmetric("Q", q, M)
+    r, r_shared = _stack_shared("R", R, (m, m), M)
+    r = _check_symmetric("R", r, M)
+    if N is None:
+        nn, n_shared = np.zeros((1, n, m)), True
+    else:
+        nn, n_shared = _stack_shared("N", N, (n, m), M)
+    if not (q_shared and r_shared and n_shared):  # check every point
+        q = np.broadcast_to(q, (M, n, n))
+        r = np.broadcast_to(r, (M, m, m))
+        nn = np.broadcast_to(nn, (M, n, m))
 
-    lam_r = np.linalg.eigvalsh(r)
+    lam_r = r[:, 0, :] if m == 1 else np.linalg.eigvalsh(r)
     bad_r = ~(lam_r[:, 0] > 0) | (lam_r[:, 0] * _R_COND_MAX < lam_r[:, -1])
     if bad_r.any():
         k = int(np.argmax(bad_r))
@@ -205,12 +246,16 @@ def _validate(
             f"R{_point(k, M)} has eigenvalues from {lam_r[k, 0]:.6g} to {lam_r[k, -1]:.6g}; "
             f"allowed: positive definite (R ≻ 0) with condition number <= {_R_COND_MAX:g}"
         )
-    NRN = nn @ np.linalg.solve(r, np.swapaxes(nn, -1, -2))
+    if m == 1:  # N R⁻¹ Nᵀ = N Nᵀ / r, rank one with the eigenvalue |N|² / r
+        NRN = (nn @ np.swapaxes(nn, -1, -2)) / r
+        norm_NRN = (nn[:, :, 0] ** 2).sum(axis=-1) / r[:, 0, 0]
+    else:
+        NRN = nn @ np.linalg.solve(r, np.swapaxes(nn, -1, -2))
+        norm_NRN = np.abs(np.linalg.eigvalsh(0.5 * (NRN + np.swapaxes(NRN, -1, -2)))).max(-1)
     lam_q = np.linalg.eigvalsh(0.5 * ((q - NRN) + np.swapaxes(q - NRN, -1, -2)))
-    scale = np.abs(np.linalg.eigvalsh(q)).max(axis=-1) + np.abs(
-        np.linalg.eigvalsh(0.5 * (NRN + np.swapaxes(NRN, -1, -2)))
-    ).max(axis=-1)
-    bad_q = lam_q[:, 0] < -_PSD_RTOL * scale
+    # ‖Q‖₂; without a cross term Q − N R⁻¹ Nᵀ is Q (symmetric already), so reuse.
+    norm_q = np.abs(lam_q if N is None else np.linalg.eigvalsh(q)).max(axis=-1)
+    bad_q = lam_q[:, 0] < -_PSD_RTOL * (norm_q + norm_NRN)
     if bad_q.any():
         k = int(np.argmax(bad_q))
         what = "Q − N R⁻¹ Nᵀ" if N is not None else "Q"
@@ -218,13 +263,20 @@ def _validate(
             f"{what}{_point(k, M)} has a negative eigenvalue {lam_q[k, 0]:.6g}; "
             f"allowed: positive semidefinite ({what} ⪰ 0)"
         )
+    q = np.broadcast_to(q, (M, n, n)).copy()
+    r = np.broadcast_to(r, (M, m, m)).copy()
+    nn = np.broadcast_to(nn, (M, n, m)).copy()
     return a, b, q, r, nn
 
 
 # --------------------------------------------------------------------- batched kernels
 def _gain(B: FloatArray, R: FloatArray, N: FloatArray, S: FloatArray) -> FloatArray:
     """``K = R⁻¹ (Bᵀ S + Nᵀ)``, shape ``(M, m, n)``."""
-    K = np.linalg.solve(R, np.swapaxes(S @ B + N, -1, -2))
+    BtS_Nt = np.swapaxes(S @ B + N, -1, -2)
+    if R.shape[-1] == 1:  # a division is what the 1 × 1 LU solve computes, without its overhead
+        K1: FloatArray = BtS_Nt / R
+        return K1
+    K = np.linalg.solve(R, BtS_Nt)
     return np.asarray(K, dtype=np.float64)
 
 
@@ -298,16 +350,200 @@ def _hamiltonian_solution(
     return S, failed
 
 
-def _kron_lyapunov(Ac: FloatArray) -> FloatArray:
-    """Matrices ``L`` with ``L vec(X) = vec(Acᵀ X + X Ac)`` (row-major vec), ``(M, n², n²)``."""
-    M, n = Ac.shape[0], Ac.shape[1]
-    eye = np.eye(n)
-    AcT = np.swapaxes(Ac, -1, -2)
-    # kron(X, Y)[(i, k), (j, l)] = X[i, j] Y[k, l]; row-major vec(P X Q) = (P ⊗ Qᵀ) vec(X),
-    # so vec(Acᵀ X) = (Acᵀ ⊗ I) vec(X) and vec(X Ac) = (I ⊗ Acᵀ) vec(X).
-    L = np.einsum("mij,kl->mikjl", AcT, eye) + np.einsum("ij,mkl->mikjl", eye, AcT)
-    out: FloatArray = L.reshape(M, n * n, n * n)
+def _poly_from_roots(roots: ComplexArray) -> FloatArray:
+    """Real coefficients (highest power first, monic) of ``Π (s − roots)``, ``(M, n + 1)``.
+
+    The roots come in conjugate pairs (or are real), so the imaginary parts of the
+    product are rounding and are dropped.
+    """
+    M, n = roots.shape
+    a = np.zeros((M, n + 1), dtype=complex)
+    a[:, 0] = 1.0
+    for j in range(n):
+        a[:, 1 : j + 2] -= roots[:, j, None] * a[:, : j + 1]
+    out: FloatArray = a.real.copy()
     return out
+
+
+def _single_input_solution(
+    A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, N: FloatArray
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Stabilising ``S`` of single-input problems (``m = 1``) by spectral factorisation.
+
+    With the cross term folded in (``Ã = A − b Nᵀ/r``, ``Q̃ = Q − N Nᵀ/r``, so that
+    ``u = −(K̃ + Nᵀ/r) x``), write ``(sI − Ã)⁻¹ b = n(s) / p(s)`` with the open-loop
+    characteristic polynomial ``p(s) = det(sI − Ã) = sⁿ + c₁ sⁿ⁻¹ + … + cₙ`` and the
+    numerator ``n(s) = adj(sI − Ã) b = Σₖ vₖ sⁿ⁻¹⁻ᵏ``. The Faddeev–LeVerrier recursion
+    ``B₀ = I``, ``cₖ = −tr(Ã Bₖ₋₁)/k``, ``Bₖ = Ã Bₖ₋₁ + cₖ I`` gives both, with
+    ``vₖ = Bₖ b``. The return-difference identity of the optimal loop,
+    ``1 + n(−s)ᵀ Q̃ n(s) / (r p(s) p(−s)) = p_c(s) p_c(−s) / (p(s) p(−s))``, makes the
+    closed-loop polynomial ``p_c(s) = det(sI − Ã + b K̃)`` the stable spectral factor of
+    the even polynomial
+
+        ``D(s) = p(s) p(−s) + n(−s)ᵀ Q̃ n(s) / r``  (symmetric root locus),
+
+    a polynomial of degree ``n`` in ``w = s²``. Its roots (batched companion-matrix
+    eigenvalues) give the closed-loop poles ``E = −√w`` (principal root, so
+    ``Re E <= 0``); ``p_c = Π (s − E)``. Since ``det(sI − Ã + b K̃) = p(s) + K̃ n(s)``,
+    matching coefficients gives the gain from ``K̃ vₖ₋₁ = αₖ − cₖ`` (``k = 1 … n``, one
+    ``n × n`` solve with ``[v₀ … vₙ₋₁]``, the controllability matrix times a unit
+    triangular Toeplitz matrix: Ackermann's formula). Finally ``S`` is the cost matrix
+    of that gain, the Lyapunov solution of
+    ``(Ã − b K̃)ᵀ S + S (Ã − b K̃) = −(Q̃ + r K̃ᵀ K̃)``. That is one Newton–Kleinman
+    step from the pole-placement gain: the cost is stationary at the optimum, so
+    ``S − S_opt = O(‖K̃ − K̃_opt‖²)`` and the ARE residual of ``S`` is of the same
+    second order.
+
+    The coefficient representation is what limits the accuracy (roots of ``D`` far
+    apart, as with an electrical pole three decades above the chassis poles, are
+    found with a relative error up to about ``ε max|E|² / |E|²``, and the Ackermann
+    solve is as ill conditioned as the controllability matrix). The caller therefore
+    accepts a point only when the residual of ``S`` is at rounding level and solves
+    the others on the Hamiltonian path.
+
+    Returns ``S`` (``(M, n, n)``, symmetric, zero where it failed) and a mask of the
+    points where a step broke down: non-finite numbers, a closed-loop pole with
+    ``Re E >= −10⁻¹⁰ max|E|`` (practically on the imaginary axis), or a singular
+    Ackermann or Lyapunov system.
+    """
+    M, n = A.shape[0], A.shape[1]
+    r = R[:, 0, 0]
+    b = B[:, :, 0]
+    g = N[:, :, 0] / r[:, None]  # Nᵀ/r as rows, (M, n)
+    if g.any():
+        At = A - b[:, :, None] * g[:, None, :]
+        Qt = Q - r[:, None, None] * (g[:, :, None] * g[:, None, :])
+        Qt = 0.5 * (Qt + np.swapaxes(Qt, -1, -2))
+    else:  # no cross term: Ã = A, Q̃ = Q (symmetric already)
+        At, Qt = A, Q
+    with np.errstate(all="ignore"):  # overflow or 0/0 shows up as non-finite numbers
+        # Faddeev–LeVerrier: c (M, n + 1), V = [v₀ … vₙ₋₁] (M, n, n).
+        c = np.empty((M, n + 1))
+        c[:, 0] = 1.0
+        V = np.empty((M, n, n))
+        V[:, :, 0] = b
+        Bk = np.broadcast_to(np.eye(n), (M, n, n))
+        diag = np.arange(n)
+        for k in range(1, n + 1):
+            AB = At @ Bk
+            c[:, k] = -np.trace(AB, axis1=1, axis2=2) / k
+            if k < n:
+                Bk = AB
+                Bk[:, diag, diag] += c[:, k, None]
+                V[:, :, k] = np.einsum("mij,mj->mi", Bk, b)
+        # D(s) / (−1)ⁿ as a monic polynomial in w, coefficients d[:, t] of wⁿ⁻ᵗ:
+        # p(s) p(−s) = Σ_{i,j} (−1)ⁿ⁻ʲ cᵢ cⱼ s²ⁿ⁻ⁱ⁻ʲ (even powers: i + j = 2t) and
+        # n(−s)ᵀ Q̃ n(s) = Σ_{j,k} (−1)ⁿ⁻¹⁻ʲ Γⱼₖ s²ⁿ⁻²⁻ʲ⁻ᵏ with Γ = Vᵀ Q̃ V
+        # (even powers: j + k = 2(t − 1)).
+        sign = (-1.0) ** np.arange(n + 1)
+        cs = c * sign
+        d = np.zeros((M, n + 1))
+        for i in range(n + 1):
+            for j in range(i % 2, n + 1, 2):
+                d[:, (i + j) // 2] += c[:, i] * cs[:, j]
+        Gam = np.swapaxes(V, -1, -2) @ Qt @ V
+        for j in range(n):
+            for k in range(j % 2, n, 2):
+                d[:, (j + k) // 2 + 1] -= sign[j] * Gam[:, j, k] / r
+        failed = ~np.all(np.isfinite(d), axis=-1) | ~np.all(np.isfinite(V), axis=(-2, -1))
+        d[failed] = 0.0
+        C = np.zeros((M, n, n))
+        C[:, 0, :] = -d[:, 1:]
+        C[:, diag[1:], diag[:-1]] = 1.0
+        try:
+            w = np.linalg.eigvals(C).astype(complex)
+        except np.linalg.LinAlgError:  # QR iteration did not converge: leave it all
+            return np.zeros((M, n, n)), np.ones(M, dtype=bool)  # to the Hamiltonian path
+        E = -np.sqrt(w)
+        failed |= ~(E.real.max(axis=-1) < -1e-10 * np.abs(E).max(axis=-1))
+        alpha = _poly_from_roots(E)
+        Kt, singular = _solve_stack(np.swapaxes(V, -1, -2), alpha[:, 1:] - c[:, 1:])
+        failed |= singular
+        Kt[failed] = 0.0
+        Ac = At - b[:, :, None] * Kt[:, None, :]
+        W = Qt + r[:, None, None] * (Kt[:, :, None] * Kt[:, None, :])
+        S, singular = _lyapunov(Ac, -W)
+        failed |= singular | ~np.all(np.isfinite(S), axis=(-2, -1))
+    S[failed] = 0.0
+    return S, failed
+
+
+def _solve_stack(Mat: FloatArray, rhs: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Batched ``Mat x = rhs`` (``(M, k, k)``, ``(M, k)``) that survives singular members.
+
+    :func:`numpy.linalg.solve` stops the whole stack at the first exactly singular matrix;
+    then the numerically singular members (smallest singular value below ``k ε`` times
+    the largest, or not finite) are replaced by the identity and the rest solved again,
+    and as a last resort every member is solved on its own. Returns ``x`` (NaN where the
+    member is singular) and the mask of singular members.
+    """
+    M, k = rhs.shape
+    singular = ~np.all(np.isfinite(Mat), axis=(-2, -1)) | ~np.all(np.isfinite(rhs), axis=-1)
+    if singular.any():
+        Mat = np.where(singular[:, None, None], np.eye(k), Mat)
+        rhs = np.where(singular[:, None], 0.0, rhs)
+    x: FloatArray
+    try:
+        x = np.asarray(np.linalg.solve(Mat, rhs[:, :, None])[:, :, 0], dtype=np.float64)
+    except np.linalg.LinAlgError:
+        sv = np.linalg.svd(Mat, compute_uv=False)
+        singular |= ~(sv[:, -1] > k * np.finfo(float).eps * sv[:, 0])
+        Mat = np.where(singular[:, None, None], np.eye(k), Mat)
+        try:
+            x = np.asarray(np.linalg.solve(Mat, rhs[:, :, None])[:, :, 0], dtype=np.float64)
+        except np.linalg.LinAlgError:
+            x = np.zeros((M, k))
+            for j in range(M):
+                try:
+                    x[j] = np.linalg.solve(Mat[j], rhs[j])
+                except np.linalg.LinAlgError:
+                    singular[j] = True
+    x[singular] = np.nan
+    return x, singular
+
+
+@functools.lru_cache(maxsize=16)
+def _lyapunov_pattern(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """Index maps and coefficient pattern of the symmetric Lyapunov operator.
+
+    A symmetric ``X`` has the ``n(n+1)/2`` unknowns ``x_p = X[i_p, j_p]`` (``i_p <= j_p``,
+    :func:`numpy.triu_indices` order); ``pair[i, j]`` is the index ``p`` of ``X[i, j]``.
+    Row ``p`` of the operator is the ``(i_p, j_p)`` entry of
+    ``Acᵀ X + X Ac = Σ_a Ac[a, i] X[a, j] + Σ_a X[i, a] Ac[a, j]``, linear in the entries
+    of ``Ac``: ``L = Ac.reshape(n²) @ pattern`` with ``pattern`` of shape
+    ``(n², (n(n+1)/2)²)``. Returns ``pair`` ``(n, n)``, the row indices ``(i_p, j_p)``
+    stacked as ``(2, n(n+1)/2)`` and ``pattern``.
+    """
+    iu, ju = np.triu_indices(n)
+    ns = iu.size
+    pair = np.empty((n, n), dtype=np.intp)
+    pair[iu, ju] = np.arange(ns)
+    pair[ju, iu] = np.arange(ns)
+    pattern = np.zeros((n, n, ns, ns))
+    for p, (i, j) in enumerate(zip(iu, ju, strict=True)):
+        for a in range(n):
+            pattern[a, i, p, pair[a, j]] += 1.0  # Ac[a, i] X[a, j]
+            pattern[a, j, p, pair[i, a]] += 1.0  # X[i, a] Ac[a, j]
+    pattern.setflags(write=False)
+    return pair, np.stack([iu, ju]), pattern.reshape(n * n, ns * ns)
+
+
+def _lyapunov(Ac: FloatArray, C: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Symmetric solutions ``X`` of ``Acᵀ X + X Ac = C`` for symmetric ``C``, ``(M, n, n)``.
+
+    The operator maps symmetric matrices to symmetric ones and is invertible when no
+    two eigenvalues of ``Ac`` add up to zero (in particular when ``Ac`` is stable), so
+    it is solved on the ``n(n+1)/2`` independent entries (a ``10 × 10`` system for
+    ``n = 4`` instead of the ``16 × 16`` Kronecker form). Returns ``X`` (NaN at singular
+    points) and the mask of those points.
+    """
+    M, n = Ac.shape[0], Ac.shape[1]
+    pair, rows, pattern = _lyapunov_pattern(n)
+    ns = rows.shape[1]
+    L = (Ac.reshape(M, n * n) @ pattern).reshape(M, ns, ns)
+    x, singular = _solve_stack(L, C[:, rows[0], rows[1]])
+    X: FloatArray = x[:, pair]
+    return X, singular
 
 
 def _newton_step(
@@ -325,8 +561,8 @@ def _newton_step(
     ``ΔS ↦ A_cᵀ ΔS + ΔS A_c`` with ``A_c = A − B K(S)``, so the step solves the
     Lyapunov equation ``A_cᵀ ΔS + ΔS A_c = −Ric(S)`` and sets ``S ← S + ΔS``. It needs
     ``A_c`` stable (then the Lyapunov operator is invertible): callers pass points whose
-    ``S`` is already close to the stabilising solution. If the stacked operator is
-    numerically singular anyway, ``S`` is returned unchanged and the residual and
+    ``S`` is already close to the stabilising solution. Where the operator is
+    numerically singular anyway, ``S`` is left unchanged and the residual and
     stability checks of the caller decide.
     """
     if not active.any():
@@ -334,26 +570,26 @@ def _newton_step(
     idx = np.flatnonzero(active)
     a, b, q, r, nn, s = A[idx], B[idx], Q[idx], R[idx], N[idx], S[idx]
     res, _, K = _residual(a, b, q, r, nn, s)
-    Ac = a - b @ K
-    n = a.shape[1]
-    L = _kron_lyapunov(Ac)
-    try:
-        d = np.linalg.solve(L, -res.reshape(len(idx), n * n, 1)).reshape(len(idx), n, n)
-    except np.linalg.LinAlgError:  # numerically singular: leave S to the residual check
-        return S
+    d, singular = _lyapunov(a - b @ K, -res)
     out = S.copy()
-    s_new = s + 0.5 * (d + np.swapaxes(d, -1, -2))
-    out[idx] = s_new
+    out[idx] = np.where(singular[:, None, None], s, s + d)
     return out
 
 
 def _stable(A: FloatArray, B: FloatArray, K: FloatArray) -> tuple[ComplexArray, NDArray[np.bool_]]:
     """Sorted closed-loop poles ``(M, n)`` and a mask of the strictly stable points.
 
-    Points with a non-finite gain get NaN poles and count as not stable.
+    Points with a non-finite gain (or closed-loop matrix) get NaN poles and count as not
+    stable.
     """
     finite = np.all(np.isfinite(K), axis=(-2, -1))
-    Ac = np.where(finite[:, None, None], A - B @ np.where(finite[:, None, None], K, 0.0), 0.0)
+    with np.errstate(all="ignore"):
+        K0 = K if finite.all() else np.where(finite[:, None, None], K, 0.0)
+        # One input: B K is an outer product; broadcasting computes the same numbers.
+        Ac = A - (B * K0 if B.shape[-1] == 1 else B @ K0)
+    finite &= np.all(np.isfinite(Ac), axis=(-2, -1))
+    if not finite.all():
+        Ac = np.where(finite[:, None, None], Ac, 0.0)
     E = np.linalg.eigvals(Ac).astype(complex)
     E[~finite] = complex("nan")
     ok = finite & np.all(np.isfinite(E), axis=-1) & (E.real.max(axis=-1) < 0.0)
@@ -496,7 +732,7 @@ class LqrBatchInfo:
     ----------
     fallbacks : int
         Number of points solved individually by :func:`lqr` because the batched
-        Hamiltonian solution failed a check.
+        solutions failed a check.
     fallback_indices : tuple of int
         Their positions in the stack.
     residuals : numpy.ndarray
@@ -505,6 +741,13 @@ class LqrBatchInfo:
         Newton–Kleinman polishing steps applied to the batched solutions.
     rtol : float
         Residual tolerance every returned solution meets.
+    spectral_points : int
+        Number of points solved on the single-input spectral-factorisation path
+        (``m = 1`` and ``newton_steps >= 1`` only; see :func:`lqr_batch`).
+    hamiltonian_indices : tuple of int
+        Positions of the points solved on the batched Hamiltonian path: every point
+        when the fast path does not apply, otherwise the points it rejected. Those of
+        them that fail again are the ``fallback_indices``.
     """
 
     fallbacks: int
@@ -512,6 +755,43 @@ class LqrBatchInfo:
     residuals: FloatArray
     newton_steps: int
     rtol: float
+    spectral_points: int = 0
+    hamiltonian_indices: tuple[int, ...] = ()
+
+
+_SPECTRAL_RTOL: Final = 1e-14
+"""Largest relative ARE residual accepted from the spectral-factorisation path.
+
+Far below the default ``rtol`` on purpose: the batched Hamiltonian path with one Newton
+step reaches rounding level (``~1e-16``), and a point the fast path solves less well is
+handed to that path rather than returned less accurate than before. On the reference
+machine (1–40 m/s, ``sbw`` and ``sbw-full``, Bryson and feel weights) the fast path
+stays below ``1e-14``.
+"""
+
+
+def _hamiltonian_batch(
+    a: FloatArray,
+    b: FloatArray,
+    q: FloatArray,
+    r: FloatArray,
+    nn: FloatArray,
+    steps: int,
+) -> tuple[FloatArray, FloatArray, ComplexArray, FloatArray, NDArray[np.bool_]]:
+    """Hamiltonian solution and ``steps`` Newton steps: ``K, S, E``, residuals, failures.
+
+    A failure is a point where the eigenvalues did not split, ``U₁`` was singular or the
+    closed loop is not strictly stable; the caller adds the residual test.
+    """
+    S, failed = _hamiltonian_solution(a, b, q, r, nn)
+    # Where the split succeeded, A − B K(S) has (to the accuracy of S) the n stable
+    # Hamiltonian eigenvalues, so the Newton–Kleinman Lyapunov operator is invertible;
+    # a poor S is caught by the residual and stability checks after the steps.
+    for _ in range(steps):
+        S = _newton_step(a, b, q, r, nn, S, ~failed)
+    _, rel, K = _residual(a, b, q, r, nn, S)
+    E, ok = _stable(a, b, K)
+    return K, S, E, rel, failed | ~ok
 
 
 def _lqr_batch_impl(
@@ -522,25 +802,67 @@ def _lqr_batch_impl(
     N: object | None,
     rtol: float,
     newton_steps: int,
+    *,
+    spectral: bool = True,
 ) -> tuple[FloatArray, FloatArray, ComplexArray, LqrBatchInfo]:
+    """:func:`lqr_batch`; ``spectral=False`` skips the single-input path (for tests)."""
     tol = _check_rtol(rtol)
     steps = _check_newton_steps(newton_steps)
     a, b, q, r, nn = _validate(A, B, Q, R, N)
-    S, failed = _hamiltonian_solution(a, b, q, r, nn)
-    # Where the split succeeded, A − B K(S) has (to the accuracy of S) the n stable
-    # Hamiltonian eigenvalues, so the Newton–Kleinman Lyapunov operator is invertible;
-    # a poor S is caught by the residual and stability checks after the steps.
-    for _ in range(steps):
-        S = _newton_step(a, b, q, r, nn, S, ~failed)
-    _, rel, K = _residual(a, b, q, r, nn, S)
-    E, ok = _stable(a, b, K)
-    bad = failed | ~ok | ~(rel <= tol)
+    return _solve_validated(a, b, q, r, nn, tol, steps, spectral)
+
+
+def _solve_validated(
+    a: FloatArray,
+    b: FloatArray,
+    q: FloatArray,
+    r: FloatArray,
+    nn: FloatArray,
+    tol: float,
+    steps: int,
+    spectral: bool,
+) -> tuple[FloatArray, FloatArray, ComplexArray, LqrBatchInfo]:
+    """The solver stages on validated, stacked problems (see :func:`lqr_batch`)."""
+    M = a.shape[0]
+    n_spectral = 0
+    if spectral and b.shape[2] == 1 and steps >= 1:
+        # Spectral factorisation and one Lyapunov solve (a Newton–Kleinman step from the
+        # pole-placement gain), then the remaining steps.
+        S, failed = _single_input_solution(a, b, q, r, nn)
+        for _ in range(steps - 1):
+            S = _newton_step(a, b, q, r, nn, S, ~failed)
+        _, rel, K = _residual(a, b, q, r, nn, S)
+        E, ok = _stable(a, b, K)
+        accept_tol = min(tol, _SPECTRAL_RTOL)
+        # A stabilising S short of rounding level (poles decades apart) gets one more
+        # Newton step, which is cheaper than the Hamiltonian path and, Newton being
+        # quadratic, usually enough; what is still short goes to that path.
+        polish = ~failed & ok & ~(rel <= accept_tol)
+        if polish.any():
+            idx = np.flatnonzero(polish)
+            S[idx] = _newton_step(a, b, q, r, nn, S, polish)[idx]
+            _, rel[idx], K[idx] = _residual(a[idx], b[idx], q[idx], r[idx], nn[idx], S[idx])
+            E[idx], ok[idx] = _stable(a[idx], b[idx], K[idx])
+        accepted = ~failed & ok & (rel <= accept_tol)
+        n_spectral = int(np.count_nonzero(accepted))
+        ham = np.flatnonzero(~accepted)
+        bad = np.zeros(M, dtype=bool)
+        if ham.size:
+            K_h, S_h, E_h, rel_h, bad_h = _hamiltonian_batch(
+                a[ham], b[ham], q[ham], r[ham], nn[ham], steps
+            )
+            K[ham], S[ham], E[ham], rel[ham] = K_h, S_h, E_h, rel_h
+            bad[ham] = bad_h
+    else:
+        ham = np.arange(M)
+        K, S, E, rel, bad = _hamiltonian_batch(a, b, q, r, nn, steps)
+    bad |= ~(rel <= tol)
     fallback = np.flatnonzero(bad)
     for k in fallback:
         try:
             K_k, S_k, E_k, rel_k = _lqr_one(a[k], b[k], q[k], r[k], nn[k], tol)
         except RiccatiError as exc:
-            raise RiccatiError(f"point [{int(k)}] of {a.shape[0]}: {exc}") from None
+            raise RiccatiError(f"point [{int(k)}] of {M}: {exc}") from None
         K[k], S[k], E[k], rel[k] = K_k, S_k, E_k, rel_k
     info = LqrBatchInfo(
         fallbacks=len(fallback),
@@ -548,6 +870,8 @@ def _lqr_batch_impl(
         residuals=rel,
         newton_steps=steps,
         rtol=tol,
+        spectral_points=n_spectral,
+        hamiltonian_indices=tuple(int(k) for k in ham),
     )
     return K, S, E, info
 
@@ -596,9 +920,16 @@ def lqr_batch(
 ):
     """LQR for ``M`` stacked systems at once, ``u = −K x`` (python-control's convention).
 
-    The Riccati equations are solved together (batched Hamiltonian eigen-decomposition,
-    ``S = U₂ U₁⁻¹``, then ``newton_steps`` batched Newton–Kleinman corrections). A point
-    is rejected from the batched path when its Hamiltonian eigenvalues do not split into
+    The Riccati equations are solved together. Single-input problems (``m = 1``) with
+    ``newton_steps >= 1`` first take the spectral-factorisation path (symmetric root
+    locus, Ackermann's formula, one Lyapunov solve for ``S``, then ``newton_steps − 1``
+    Newton–Kleinman steps; see the module docstring); a point is accepted from it only
+    with a strictly stable closed loop and a relative residual at rounding level
+    (``<= min(rtol, 10⁻¹⁴)``, after one extra Newton step if needed), otherwise it goes
+    on to the next stage. Multi-input problems, ``newton_steps = 0`` and the rejected
+    points take the batched Hamiltonian path (eigen-decomposition, ``S = U₂ U₁⁻¹``, then
+    ``newton_steps`` batched Newton–Kleinman corrections). A point is rejected from the
+    Hamiltonian path when its eigenvalues do not split into
     ``n`` with real part below ``−10⁻¹⁰ max|λ|`` and ``n`` above ``+10⁻¹⁰ max|λ|`` (a
     closed-loop pole practically on the imaginary axis), when ``U₁`` is numerically
     singular, when its relative residual exceeds ``rtol`` or when its closed loop is not
@@ -625,8 +956,10 @@ def lqr_batch(
     newton_steps
         Newton–Kleinman polishing steps on the batched solutions (0 .. 5; one is
         usually enough: Newton converges quadratically from the eigenvector solution).
+        On the single-input path the Lyapunov solve that gives ``S`` from the
+        pole-placement gain is the first of them; with ``0`` that path is skipped.
     return_info
-        Also return an :class:`LqrBatchInfo` (fallback count, residuals).
+        Also return an :class:`LqrBatchInfo` (which path solved which point, residuals).
 
     Returns
     -------
@@ -956,7 +1289,8 @@ def _feel_problem(
     )  # (M, n)
     if Q is None:
         Q = FEEL_Q_SCALE * bryson_weights(states, params=params)[0]
-    q = _check_symmetric("Q", _stack("Q", Q, (n, n), M))
+    q, _ = _stack_shared("Q", Q, (n, n), M)  # a shared Q is checked once
+    q = _check_symmetric("Q", q, M)
     lam = np.linalg.eigvalsh(q)
     bad = lam[:, 0] < -_PSD_RTOL * np.abs(lam).max(axis=-1)
     if bad.any():
@@ -1074,5 +1408,14 @@ def feel_lqr_design(
     Qp, r, Np, A, B = _feel_problem(
         params, speeds, damping, rho, Q, C_F_hat, back_emf_compensation, full, convention
     )
-    K, S, E, info = _lqr_batch_impl(A, B, Qp, np.array([[r]]), Np, 1e-9, 1)
+    M = A.shape[0]
+    R3 = np.full((M, 1, 1), r)
+    if all(np.all(np.isfinite(x)) for x in (A, B, Qp, Np)):
+        # Weights built here: Qp is symmetric up to rounding (symmetrised as the
+        # validation would), ρ > 0 and Qp − Np Npᵀ/ρ = Q was checked ⪰ 0 above, so
+        # they need no second validation.
+        Qs = 0.5 * (Qp + np.swapaxes(Qp, -1, -2))
+        K, S, E, info = _solve_validated(A, B, Qs, R3, Np, 1e-9, 1, True)
+    else:  # let the validation name the non-finite entry
+        K, S, E, info = _lqr_batch_impl(A, B, Qp, R3, Np, 1e-9, 1)
     return _finish(K, S, E, info, return_info)
