@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.rwsteer-installed
 
-.PHONY: study reproduce bench test lint typecheck pytest clean
+.PHONY: study reproduce bench test lint typecheck pytest docs docs-figures clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,8 +30,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/c_voltage.py
 
-## Everything CI checks: lint, format, types, tests.
-test: $(STAMP) lint typecheck pytest
+## Everything CI checks: lint, format, types, tests (with the docstring examples), docs.
+test: $(STAMP) lint typecheck pytest docs
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -42,6 +42,16 @@ typecheck: $(STAMP)
 
 pytest: $(STAMP)
 	$(BIN)/pytest
+
+## The documentation site, strictly (any warning fails), into build/site; then check
+## that the API reference has every public name.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+	$(BIN)/python tools/check_api_docs.py
+
+## Regenerate docs/figures/*.png (Fig. 2, 4, 5) from `rwsteer reproduce`; commit them.
+docs-figures: $(STAMP)
+	$(BIN)/python tools/docs_figures.py
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .mypy_cache .ruff_cache .pytest_cache .hypothesis

@@ -1001,7 +1001,9 @@ class BrysonMaxima:
 
     Bryson's rule weights each state by the inverse square of its acceptable maximum,
     ``Q = diag(1/x_max²)``, and the input likewise, ``R = 1/u_max²``. The defaults
-    suit the reference forage harvester in road transport:
+    suit the reference forage harvester in road transport (see the attributes below).
+    The motor-shaft states of the plant are ``φ̇ = i_H θ̇`` and ``φ = i_H θ``, so
+    :func:`bryson_weights` converts the hand-wheel maxima with the belt ratio ``i_H``.
 
     Attributes
     ----------
@@ -1017,9 +1019,6 @@ class BrysonMaxima:
     current : float
         Motor current [A] (``sbw-full`` only); default 50 A (about the current for
         15 N m at the hand wheel on the reference unit).
-
-    The motor-shaft states of the plant are ``φ̇ = i_H θ̇`` and ``φ = i_H θ``, so
-    :func:`bryson_weights` converts the hand-wheel maxima with the belt ratio ``i_H``.
     """
 
     beta: float = math.radians(2.0)
