@@ -25,6 +25,7 @@ nav:
       - Designs: designs.md
       - Errata: errata.md
   - How-to:
+      - Your own machine and region: howto-own-machine.md
       - Reference vehicle: reference-vehicle.md
       - Exporting to C: export-c.md
       - Testing your designs: testing.md
