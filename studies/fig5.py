@@ -25,7 +25,7 @@ from ..models.linear import linearize_sweep
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from .claims import Claim, format_claims, write_claims
 from .fig4 import DEFAULT_FIG4_REGION
-from .response import step_response
+from .response import SIGNAL_ROWS, closed_loop, signal_rows, step_response
 
 __all__ = ["SIGNALS", "Fig5Result", "closed_loop_outputs", "fig5_study"]
 
@@ -70,22 +70,10 @@ def closed_loop_outputs(
         ``A_cl (S, n, n)``, ``B_tau (S, n)``, ``C (S, 5, n)``, ``D (S, 5)``.
     """
     plant = linearize_sweep(system, speeds, params)
-    iu, itau = plant.inputs.index("u"), plant.inputs.index("tau_D")
-    Bu, Btau = plant.B[:, :, iu], plant.B[:, :, itau]
-    Acl = plant.A - Bu[:, :, None] * K[:, None, :]
-    n = plant.A.shape[1]
-    S = speeds.shape[0]
-    C = np.zeros((S, 5, n))
-    C[:, 0, plant.states.index("beta")] = 1.0
-    C[:, 1, plant.states.index("r")] = 1.0
-    C[:, 2, plant.states.index("phi")] = 1.0 / params.i_H
-    C[:, 3, :] = -K
-    if "i" in plant.states:
-        C[:, 4, plant.states.index("i")] = 1.0
-    else:  # i = (u − K_B φ̇) / R with u = −K x
-        C[:, 4, :] = -K / params.R
-        C[:, 4, plant.states.index("phi_dot")] -= params.K_B / params.R
-    D = np.zeros((S, 5))
+    Acl, Btau = closed_loop(plant, K)
+    rows = [SIGNAL_ROWS.index(name) for name, _ in SIGNALS]
+    C = signal_rows(plant, params, K)[:, rows, :]
+    D = np.zeros((speeds.shape[0], len(SIGNALS)))
     return Acl, Btau, C, D
 
 

@@ -13,9 +13,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..models.parameters import ParameterError
+from ..models.linear import LinearSweep
+from ..models.parameters import ParameterError, Parameters
 
-__all__ = ["StepResponse", "expm_batched", "propagate_steps", "step_response"]
+__all__ = [
+    "SIGNAL_ROWS",
+    "StepResponse",
+    "closed_loop",
+    "expm_batched",
+    "propagate_steps",
+    "signal_rows",
+    "step_response",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -79,6 +88,47 @@ def propagate_steps(Phi: ArrayLike, Gam: ArrayLike, n_steps: int, block: int = 3
         k += count
         Phi_k = Phi_k @ Phi_m
     return x
+
+
+SIGNAL_ROWS = ("beta", "r", "theta", "a_y", "u", "i")
+"""Rows of :func:`signal_rows`: the signals the studies plot and measure."""
+
+
+def signal_rows(sweep: LinearSweep, params: Parameters, K: FloatArray | None) -> FloatArray:
+    """Output rows ``(N, 6, n)`` for :data:`SIGNAL_ROWS` of a (closed-loop) sweep.
+
+    ``θ`` is the state of a mechanical column or ``φ / i_H`` on the motor shaft;
+    ``u = −K x``; the current is the state ``i`` of the full plant or
+    ``(u − K_B φ̇) / R`` with the inductance neglected. The ``u`` and ``i`` rows are
+    zero without a gain (mechanical columns).
+    """
+    N, n = sweep.A.shape[0], sweep.A.shape[1]
+    C = np.zeros((N, 6, n))
+    st = sweep.states
+    C[:, 0, st.index("beta")] = 1.0
+    C[:, 1, st.index("r")] = 1.0
+    if "theta" in st:
+        C[:, 2, st.index("theta")] = 1.0
+    else:
+        C[:, 2, st.index("phi")] = 1.0 / params.i_H
+    C[:, 3, :] = sweep.C[:, sweep.outputs.index("a_y"), :]
+    if K is not None:
+        C[:, 4, :] = -K
+        if "i" in st:
+            C[:, 5, st.index("i")] = 1.0
+        else:
+            C[:, 5, :] = -K / params.R
+            C[:, 5, st.index("phi_dot")] -= params.K_B / params.R
+    return C
+
+
+def closed_loop(sweep: LinearSweep, K: FloatArray | None) -> tuple[FloatArray, FloatArray]:
+    """``A − B_u K`` (or the free-control ``A`` without a gain) and the ``τ_D`` column."""
+    B_tau = sweep.B[:, :, sweep.inputs.index("tau_D")]
+    if K is None:
+        return np.array(sweep.A), np.array(B_tau)
+    Bu = sweep.B[:, :, sweep.inputs.index("u")]
+    return sweep.A - Bu[:, :, None] * K[:, None, :], np.array(B_tau)
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,9 @@ from ..design.damping import DampingSchedule, damping_schedule
 from ..design.emulation import back_emf_damping, emulation_gains
 from ..design.lqr import feel_lqr_design, lqr_design
 from ..design.regions import DEFAULT_REGION, PoleRegion
-from ..models.linear import LinearSweep, linearize_sweep, sorted_poles
+from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import GRAVITY, ParameterError, Parameters, validate_speeds
-from .response import expm_batched, propagate_steps
+from .response import SIGNAL_ROWS, closed_loop, expm_batched, propagate_steps, signal_rows
 
 __all__ = [
     "DEFAULT_SPEEDS",
@@ -163,7 +163,7 @@ class DesignSweep:
         return DESIGN_LABELS[self.name]
 
 
-SIGNALS: Final = ("beta", "r", "theta", "a_y", "u", "i")
+SIGNALS: Final = SIGNAL_ROWS
 
 
 @dataclass(frozen=True)
@@ -322,37 +322,6 @@ def _nanstat(fn: Callable[[Any], Any], x: NDArray[Any]) -> float | None:
 
 
 # ---------------------------------------------------------------------- systems
-def _signal_rows(sweep: LinearSweep, params: Parameters, K: FloatArray | None) -> FloatArray:
-    """``C_out (N, 6, n)`` for ``[beta, r, theta, a_y, u, i]``."""
-    N, n = sweep.A.shape[0], sweep.A.shape[1]
-    C = np.zeros((N, 6, n))
-    st = sweep.states
-    C[:, 0, st.index("beta")] = 1.0
-    C[:, 1, st.index("r")] = 1.0
-    if "theta" in st:
-        C[:, 2, st.index("theta")] = 1.0
-    else:
-        C[:, 2, st.index("phi")] = 1.0 / params.i_H
-    C[:, 3, :] = sweep.C[:, sweep.outputs.index("a_y"), :]
-    if K is not None:
-        C[:, 4, :] = -K
-        if "i" in st:
-            C[:, 5, st.index("i")] = 1.0
-        else:
-            C[:, 5, :] = -K / params.R
-            C[:, 5, st.index("phi_dot")] -= params.K_B / params.R
-    return C
-
-
-def _closed_loop(sweep: LinearSweep, K: FloatArray | None) -> tuple[FloatArray, FloatArray]:
-    """``A − B_u K`` (or the free-control ``A``) and the hand-wheel torque column."""
-    B_tau = sweep.B[:, :, sweep.inputs.index("tau_D")]
-    if K is None:
-        return np.array(sweep.A), np.array(B_tau)
-    Bu = sweep.B[:, :, sweep.inputs.index("u")]
-    return sweep.A - Bu[:, :, None] * K[:, None, :], np.array(B_tau)
-
-
 def _stiffness_directions(
     system: str, params: Parameters, speeds: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -657,8 +626,8 @@ def speed_sweep(
             else:
                 dvec = np.full(v.shape, d_fixed)
                 K, _, _ = feel_lqr_design(P, v, damping=dvec)
-        A_cl, B_tau = _closed_loop(sweep, K)
-        C = _signal_rows(sweep, P, K)
+        A_cl, B_tau = closed_loop(sweep, K)
+        C = signal_rows(sweep, P, K)
         poles = sorted_poles(np.linalg.eigvals(A_cl))
         metrics: dict[str, NDArray[Any]] = dict(_modal_metrics(poles, region))
         static, y_ss = _static_metrics(A_cl, B_tau, C)
