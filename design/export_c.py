@@ -41,7 +41,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import casadi as ca
 import numpy as np
@@ -56,11 +56,10 @@ from ..models.parameters import (
     parameter_specs,
     validate_speeds,
 )
-from ..models.symbolic import STATE_UNITS, check_convention
+from ..models.symbolic import STATE_UNITS, Convention, check_convention
 from . import _c_templates as tpl
-from .damping import damping_schedule
-from .emulation import back_emf_damping, emulation_gain_function, emulation_gains
-from .lqr import FEEL_Q_SCALE, bryson_weights, feel_lqr_design, lqr_design
+from .emulation import emulation_gain_function
+from .methods import METHODS, REGISTRY, Method, check_method, design, users_of
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
 
 __all__ = [
@@ -76,8 +75,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-EXPORT_METHODS: Final = ("emulation", "optimal-damping", "lqr", "feel-lqr")
-"""Designs :func:`export_c` can export (the ``--method`` choices of ``export-c``)."""
+EXPORT_METHODS: Final = METHODS
+"""Designs :func:`export_c` can export: every :data:`rwsteer.design.METHODS`."""
 
 EXPORT_REALS: Final = ("double", "float")
 """C floating types of the exported interface."""
@@ -259,99 +258,53 @@ def _closed_loop(
 
 
 def _design(
-    method: str,
+    method: Method,
     params: Parameters,
     v: FloatArray,
     damping: float | None,
     region: PoleRegion | None,
-    convention: str,
+    convention: Convention,
     back_emf_compensation: bool,
 ) -> _Design:
-    bec = "on" if back_emf_compensation else "off"
+    """The design through :func:`rwsteer.design.design`, plus the gains the C code uses
+    between the grid speeds (exact for a closed-form law, interpolated for a table)."""
+    spec = REGISTRY[method]
+    reg = DEFAULT_REGION if region is None else region
+    kw: dict[str, Any] = {"region": reg, "convention": convention}
+    if "damping" in spec.options:
+        kw["damping"] = damping
+    if "back_emf_compensation" in spec.options:
+        kw["back_emf_compensation"] = back_emf_compensation
+    res = design(method, params, v, **kw)
+    if res.region_feasible is not None and not np.all(res.region_feasible):
+        bad = ", ".join(f"{x:g}" for x in v[~res.region_feasible])
+        d_range = None if res.schedule is None else res.schedule.d_range
+        raise ParameterError(
+            f"{method}: no synthetic damping in {d_range} N m s/rad puts the "
+            f"poles in the region {reg.describe()} at speed(s) {bad} m/s; export refused "
+            "(narrow the speeds or relax the region)"
+        )
     mid = 0.5 * (v[:-1] + v[1:])
-    d_out: FloatArray | None = None
-    settings: list[tuple[str, str]] = [("convention", convention)]
-    d = back_emf_damping(params) if damping is None else damping
-    if method in ("emulation", "feel-lqr"):
-        source = "the motor's back-EMF damping K_M K_B i_H^2 / R" if damping is None else "given"
-        settings.append(("synthetic damping d at the hand wheel", f"{d!r} N m s/rad ({source})"))
-        settings.append(("back-EMF compensation (K_B phi_dot in u)", bec))
-        settings.append(("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"))
-    if method == "emulation":
-        K = emulation_gains(
-            params, v, d, back_emf_compensation=back_emf_compensation, convention=convention
-        )
-        K_mid = emulation_gains(
-            params, mid, d, back_emf_compensation=back_emf_compensation, convention=convention
-        )
-        d_out = np.full(v.shape, d)
-        summary = (
-            f"emulation law (Kis & Janosi 2011, 3.2), damping {d:.6g} N m s/rad, "
-            f"back-EMF compensation {bec}, C_F_hat {params.C_F:.6g} N/rad"
-        )
-    elif method == "optimal-damping":
-        reg = DEFAULT_REGION if region is None else region
-        sched = damping_schedule(
-            params,
-            v,
-            reg,
-            back_emf_compensation=back_emf_compensation,
-            convention=convention,
-        )
-        if not np.all(sched.feasible):
-            bad = ", ".join(f"{x:g}" for x in v[~sched.feasible])
-            raise ParameterError(
-                f"optimal-damping: no synthetic damping in {sched.d_range} N m s/rad puts the "
-                f"poles in the region {reg.describe()} at speed(s) {bad} m/s; export refused "
-                "(narrow the speeds or relax the region)"
-            )
-        K, d_out = sched.K, sched.damping
-        K_mid = 0.5 * (K[:-1] + K[1:])
-        settings.append(("pole region", reg.describe() + (" (default)" if region is None else "")))
-        settings.append(("damping search range", f"{sched.d_range} N m s/rad"))
-        settings.append(("back-EMF compensation (K_B phi_dot in u)", bec))
-        settings.append(("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"))
-        summary = (
-            f"emulation law with the optimal damping schedule for {reg.describe()}, "
-            f"back-EMF compensation {bec}"
-        )
-    elif method == "lqr":
-        K, _, _ = lqr_design(params, v, convention=convention)
-        K_mid = 0.5 * (K[:-1] + K[1:])
-        Q, R = bryson_weights(_STATES, params=params)
-        settings.append(("Q (Bryson's rule, default maxima)", _diag(Q)))
-        settings.append(("R", f"[[{float(R[0, 0])!r}]] 1/V^2"))
-        summary = "LQR with Bryson weights (u = motor voltage)"
+    if spec.closed_form:
+        K_mid = design(method, params, mid, **kw).K
     else:
-        K, _, _ = feel_lqr_design(
-            params,
-            v,
-            damping=d,
-            back_emf_compensation=back_emf_compensation,
-            convention=convention,
-        )
-        K_mid = 0.5 * (K[:-1] + K[1:])
-        d_out = np.full(v.shape, d)
-        Q, _ = bryson_weights(_STATES, params=params)
-        settings.append(("rho (weight on u - u_emul)", f"{1.0 / params.U_max**2!r} 1/V^2"))
-        settings.append(("Q", f"{FEEL_Q_SCALE!r} × Bryson Q = {_diag(FEEL_Q_SCALE * Q)}"))
-        summary = f"feel-weighted LQR around the emulation law with damping {d:.6g} N m s/rad"
+        K_mid = 0.5 * (res.K[:-1] + res.K[1:])
+    settings = res.settings
+    if spec.designs_for_region:
+        row = ("pole region", reg.describe() + (" (default)" if region is None else ""))
+        settings = (settings[0], row, *settings[1:])
     return _Design(
         method=method,
         speeds=v,
-        K=np.asarray(K, dtype=float),
-        damping=d_out,
-        region=(region or DEFAULT_REGION) if method == "optimal-damping" else None,
-        summary=summary,
-        settings=tuple(settings),
-        poles=_closed_loop(params, v, K, convention),
+        K=np.asarray(res.K, dtype=float),
+        damping=None if res.damping is None else np.asarray(res.damping),
+        region=reg if spec.designs_for_region else None,
+        summary=res.description,
+        settings=settings,
+        poles=res.poles,
         mid_speeds=mid,
         mid_poles=_closed_loop(params, mid, K_mid, convention),
     )
-
-
-def _diag(Q: FloatArray) -> str:
-    return "diag(" + ", ".join(f"{x:.6g}" for x in np.diag(Q)) + ")"
 
 
 # ------------------------------------------------------------------ CasADi part
@@ -770,8 +723,8 @@ def export_c(
     >>> [f.name for f in files]
     ['rwsteer.h', 'rwsteer.c', 'README.md', 'CMakeLists.txt']
     """
-    if not isinstance(method, str) or method not in EXPORT_METHODS:
-        raise ParameterError(f"method {method!r} is unknown; allowed: {', '.join(EXPORT_METHODS)}")
+    m = check_method(method)
+    spec = REGISTRY[m]
     if not isinstance(params, Parameters):
         raise ParameterError(
             f"params must be a rwsteer Parameters instance, got {type(params).__name__}"
@@ -779,26 +732,24 @@ def export_c(
     if not isinstance(real, str) or real not in EXPORT_REALS:
         raise ParameterError(f"real {real!r} is unknown; allowed: {', '.join(EXPORT_REALS)}")
     check_prefix(prefix)
-    check_convention(convention)
+    conv = check_convention(convention)
     if not isinstance(back_emf_compensation, bool):
         raise ParameterError(
             f"back_emf_compensation = {back_emf_compensation!r}; allowed: True or False"
         )
     d = _check_damping(damping)
     reg = _check_region(region)
-    if d is not None and method not in ("emulation", "feel-lqr"):
-        raise ParameterError(
-            f"damping is not used by method {method!r}; it applies to emulation and feel-lqr"
-        )
-    if reg is not None and method != "optimal-damping":
-        raise ParameterError(
-            f"region is not used by method {method!r}; it applies to optimal-damping"
-        )
+    if d is not None and "damping" not in spec.options:
+        users = ", ".join(users_of("damping"))
+        raise ParameterError(f"damping is not used by method {method!r}; it applies to {users}")
+    if reg is not None and not spec.designs_for_region:
+        users = ", ".join(x for x in METHODS if REGISTRY[x].designs_for_region)
+        raise ParameterError(f"region is not used by method {method!r}; it applies to {users}")
     v = _check_speeds(speeds, real)
     out = Path(out_dir)
     _refuse_non_empty(out, force)
 
-    design = _design(method, params, v, d, reg, convention, back_emf_compensation)
+    design = _design(m, params, v, d, reg, conv, back_emf_compensation)
     files: dict[str, str] = {}
     emulation = None
     if method == "emulation":

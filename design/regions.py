@@ -139,6 +139,33 @@ class PoleRegion:
             return False
         return bool(self.distances(s).min() >= -tol)
 
+    def contains_each(self, poles: ArrayLike, *, tol: float = 0.0) -> NDArray[np.bool_]:
+        """Whether each row of poles lies in the region (batched :meth:`contains`).
+
+        Parameters
+        ----------
+        poles
+            Complex poles, shape ``(N, n)``: ``n`` poles of each of ``N`` systems.
+        tol
+            Allowed violation [1/s], as for :meth:`contains`.
+
+        Returns
+        -------
+        numpy.ndarray
+            Boolean, shape ``(N,)``.
+        """
+        if tol < 0 or not math.isfinite(tol):
+            raise ParameterError(f"tol = {tol!r} is not allowed; allowed: finite, >= 0")
+        s = np.asarray(poles, dtype=complex)
+        if s.ndim != 2:
+            raise ParameterError(f"poles has shape {s.shape}; allowed: (N, n)")
+        if s.shape[1] == 0:
+            return np.ones(s.shape[0], dtype=bool)
+        ok: NDArray[np.bool_] = self.distances(s).min(axis=1) >= -tol
+        if self.decay == 0.0:
+            ok &= np.all(s.real < 0.0, axis=1)
+        return ok
+
     def as_dict(self) -> dict[str, float | None]:
         """``{"decay": σ, "damping": ζ, "frequency": ω}`` with ``None`` for ``ω = ∞`` (JSON)."""
         return {

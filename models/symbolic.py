@@ -84,13 +84,13 @@ def check_system(name: object) -> str:
     return name
 
 
-def check_convention(convention: object) -> str:
-    """Return ``convention`` if it is ``"iso"`` or ``"paper"``, else raise."""
-    if not isinstance(convention, str) or convention not in CONVENTIONS:
-        raise ParameterError(
-            f"convention {convention!r} is unknown; allowed: {', '.join(CONVENTIONS)}"
-        )
-    return convention
+def check_convention(convention: object) -> Convention:
+    """Return ``convention`` if it is ``"iso"`` or ``"paper"`` (exact match), else raise."""
+    for c in get_args(Convention):
+        if isinstance(convention, str) and convention == c:
+            out: Convention = c
+            return out
+    raise ParameterError(f"convention {convention!r} is unknown; allowed: {', '.join(CONVENTIONS)}")
 
 
 def rear_steer_sign(convention: str) -> float:

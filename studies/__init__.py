@@ -7,14 +7,11 @@ The public API is flat::
     result.summary()                  # one row per design
     html = result.to_html()           # self-contained report
 
-Each study is a documented function returning a result object, and a CLI
-subcommand registered through :func:`cli_commands`.
+Each study is a documented function returning a result object with ``summary()`` and
+``write(out, *, force)``; the command-line front ends live in :mod:`rwsteer.cli`.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
-from typing import Any
 
 from .fig2 import Fig2Result, fig2_study
 from .fig4 import Fig4Result, fig4_study
@@ -42,7 +39,6 @@ __all__ = [
     "Fig5Result",
     "SweepResult",
     "ValidityResult",
-    "cli_commands",
     "fig2_study",
     "fig4_study",
     "fig5_study",
@@ -52,11 +48,3 @@ __all__ = [
     "validity_study",
     "write_study",
 ]
-
-
-def cli_commands() -> list[Callable[[Any], None]]:
-    """Functions that add this package's subcommands to the ``rwsteer`` parser."""
-    from .reproduce import register
-    from .study_cli import register as register_study
-
-    return [register_study, register]

@@ -33,7 +33,6 @@ torque row of the 4×4 state matrix; both are independent of speed, mass and ``d
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 from collections.abc import Mapping
@@ -73,9 +72,7 @@ __all__ = [
     "DampingOnset",
     "Fig2Result",
     "PoleMap",
-    "add_arguments",
     "fig2_study",
-    "run",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -1092,49 +1089,3 @@ def fig2_study(
         claims=tuple(out.claims),
         notes=tuple(out.notes),
     )
-
-
-# --------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``rwsteer reproduce fig2``."""
-    from rwsteer.cli import add_output_args, add_vehicle_args
-
-    add_vehicle_args(parser)
-    add_output_args(parser, default="results/fig2")
-    parser.add_argument(
-        "--speed",
-        type=float,
-        default=DEFAULT_PANEL_SPEED,
-        metavar="V",
-        help=f"fixed speed [m/s] of panels b and c (default: {DEFAULT_PANEL_SPEED:g})",
-    )
-    parser.add_argument(
-        "--convention",
-        choices=("iso", "paper"),
-        default="iso",
-        help="rear-steering sign of panel e: iso (default) or paper (same poles)",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the study, print the claims table and write the files; returns 0.
-
-    A FAILed claim is a finding, not an error: the exit status stays 0. Bad input raises
-    :class:`ParameterError` / ``OutputExistsError``, which the CLI reports (status 2).
-    """
-    from rwsteer.cli import params_from_args
-
-    params = params_from_args(args)
-    validate_speed(args.speed, name="--speed")
-    prepare_output_dir(args.out, force=args.force)  # refuse before computing
-    result = fig2_study(params, panel_speed=args.speed, convention=args.convention)
-    written = result.write(args.out, force=args.force)
-    print(result.claims_table())
-    for note in result.notes:
-        print(f"note: {note}")
-    n_fail = sum(not c.passed for c in result.claims)
-    print(
-        f"{len(result.claims) - n_fail} of {len(result.claims)} claims PASS; "
-        f"wrote {len(written)} files to {args.out}"
-    )
-    return 0

@@ -8,7 +8,6 @@ coloured by ``d``, with the pole region and the optimal damping ``d*`` (smallest
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,10 +22,10 @@ from ..design.damping import (
     damping_schedule,
     emulation_closed_loop_family,
 )
-from ..design.regions import DEFAULT_REGION, PoleRegion, parse_region
+from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.linear import sorted_poles
 from ..models.parameters import Parameters, validate_speeds
-from .claims import Claim, format_claims, write_claims
+from .claims import Claim, write_claims
 
 __all__ = ["DEFAULT_FIG4_REGION", "Fig4Result", "fig4_study"]
 
@@ -250,40 +249,3 @@ def fig4_study(
         optimal=optimal,
         region=reg,
     )
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """CLI options of ``rwsteer reproduce fig4``."""
-    from ..cli import add_output_args, add_vehicle_args
-
-    add_vehicle_args(parser)
-    add_output_args(parser, default="results/fig4")
-    parser.add_argument(
-        "--speed",
-        action="append",
-        type=float,
-        default=[],
-        metavar="V",
-        help="speed [m/s] (repeatable; default 10 and 20)",
-    )
-    parser.add_argument(
-        "--region",
-        default=None,
-        metavar="decay=S,damping=Z,frequency=W",
-        help="target pole region (default decay=0.2,damping=0.2)",
-    )
-    parser.add_argument("--full", action="store_true", help="use the plant with inductance")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``rwsteer reproduce fig4``."""
-    from ..cli import params_from_args
-
-    params = params_from_args(args)
-    region = parse_region(args.region) if args.region else None
-    speeds = args.speed or [10.0, 20.0]
-    result = fig4_study(params, speeds, region, full=args.full)
-    files = result.write(args.out, force=args.force)
-    print(format_claims(result.claims()))
-    print(f"wrote {len(files)} files to {args.out}")
-    return 0

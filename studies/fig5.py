@@ -9,7 +9,6 @@ gain; their agreement justifies designing on the reduced model.
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -20,10 +19,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._io import prepare_output_dir, save_figure, write_csv
 from ..design.damping import damping_schedule
 from ..design.emulation import emulation_gains
-from ..design.regions import PoleRegion, parse_region
+from ..design.regions import PoleRegion
 from ..models.linear import linearize_sweep
 from ..models.parameters import ParameterError, Parameters, validate_speeds
-from .claims import Claim, format_claims, write_claims
+from .claims import Claim, write_claims
 from .fig4 import DEFAULT_FIG4_REGION
 from .response import SIGNAL_ROWS, closed_loop, signal_rows, step_response
 
@@ -216,45 +215,3 @@ def fig5_study(
         reduced=out["sbw"].y,
         full=out["sbw-full"].y,
     )
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """CLI options of ``rwsteer reproduce fig5``."""
-    from ..cli import add_output_args, add_vehicle_args
-
-    add_vehicle_args(parser)
-    add_output_args(parser, default="results/fig5")
-    parser.add_argument(
-        "--speed",
-        action="append",
-        type=float,
-        default=[],
-        metavar="V",
-        help="speed [m/s] (repeatable; default 10 and 20)",
-    )
-    parser.add_argument(
-        "--damping",
-        type=float,
-        default=None,
-        metavar="D",
-        help="synthetic damping [N m s/rad] (default: optimal for --region)",
-    )
-    parser.add_argument(
-        "--region",
-        default=None,
-        metavar="decay=S,damping=Z,frequency=W",
-        help="region for the optimal damping (default decay=0.2,damping=0.2)",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``rwsteer reproduce fig5``."""
-    from ..cli import params_from_args
-
-    params = params_from_args(args)
-    region = parse_region(args.region) if args.region else None
-    result = fig5_study(params, args.speed or [10.0, 20.0], damping=args.damping, region=region)
-    files = result.write(args.out, force=args.force)
-    print(format_claims(result.claims()))
-    print(f"wrote {len(files)} files to {args.out}")
-    return 0

@@ -25,15 +25,16 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..design.damping import DampingSchedule, damping_schedule
-from ..design.emulation import back_emf_damping, emulation_gains
-from ..design.lqr import feel_lqr_design, lqr_design
+from ..design.damping import DampingSchedule
+from ..design.emulation import back_emf_damping
+from ..design.methods import METHODS, REGISTRY, check_method, design
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import GRAVITY, ParameterError, Parameters, validate_speeds
 from .response import SIGNAL_ROWS, closed_loop, expm_batched, propagate_steps, signal_rows
 
 __all__ = [
+    "COLUMNS",
     "DEFAULT_SPEEDS",
     "DESIGNS",
     "DESIGN_LABELS",
@@ -46,20 +47,21 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-DESIGNS: Final = ("fws-column", "rws-column", "emulation", "optimal-damping", "lqr", "feel-lqr")
-"""Systems compared by the study, in report order."""
+COLUMNS: Final = ("fws-column", "rws-column")
+"""The mechanical-column machines compared with the steer-by-wire designs (free control)."""
+
+DESIGNS: Final = (*COLUMNS, *METHODS)
+"""Systems compared by the study, in report order: the columns, then every design method
+of :data:`rwsteer.design.METHODS`."""
 
 DESIGN_LABELS: Final = {
     "fws-column": "front-steered, mechanical column (feel reference)",
     "rws-column": "rear-steered, mechanical column",
-    "emulation": "steer-by-wire, emulation law, fixed damping",
-    "optimal-damping": "steer-by-wire, emulation law, optimal damping d*(v)",
-    "lqr": "steer-by-wire, LQR (Bryson weights)",
-    "feel-lqr": "steer-by-wire, feel-weighted LQR",
+    **{m: f"steer-by-wire, {REGISTRY[m].description}" for m in METHODS},
 }
 """One-line description of each design."""
 
-STEER_BY_WIRE: Final = frozenset({"emulation", "optimal-damping", "lqr", "feel-lqr"})
+STEER_BY_WIRE: Final = frozenset(METHODS)
 
 DEFAULT_SPEEDS: Final = np.round(np.arange(1.0, 40.0 + 1e-9, 0.1), 10)
 """Default speed grid: 1 to 40 m/s in steps of 0.1 m/s (391 points)."""
@@ -609,23 +611,19 @@ def speed_sweep(
         report(f"design {name}", k / len(run))
         K: FloatArray | None = None
         dvec: FloatArray | None = None
-        if name in ("fws-column", "rws-column"):
+        if name in COLUMNS:
             sweep = linearize_sweep(name, v, P)
         else:
             if sbw is None:  # built above whenever a steer-by-wire design is run
                 raise RuntimeError("internal error: steer-by-wire plant missing")
             sweep = sbw
-            if name == "emulation":
-                dvec = np.full(v.shape, d_fixed)
-                K = emulation_gains(P, v, dvec)
-            elif name == "optimal-damping":
-                schedule = damping_schedule(P, v, region)
-                dvec, K = schedule.damping, schedule.K
-            elif name == "lqr":
-                K, _, _ = lqr_design(P, v)
-            else:
-                dvec = np.full(v.shape, d_fixed)
-                K, _, _ = feel_lqr_design(P, v, damping=dvec)
+            uses_damping = "damping" in REGISTRY[name].options
+            res = design(
+                check_method(name), P, v, region=region, damping=d_fixed if uses_damping else None
+            )
+            K, dvec = res.K, res.damping
+            if res.schedule is not None:
+                schedule = res.schedule
         A_cl, B_tau = closed_loop(sweep, K)
         C = signal_rows(sweep, P, K)
         poles = sorted_poles(np.linalg.eigvals(A_cl))
@@ -633,7 +631,7 @@ def speed_sweep(
         static, y_ss = _static_metrics(A_cl, B_tau, C)
         metrics.update(static)
         metrics.update(_step_metrics(A_cl, B_tau, C, y_ss, torque, P, name in STEER_BY_WIRE))
-        sys_name = name if name in ("fws-column", "rws-column") else "sbw"
+        sys_name = name if name in COLUMNS else "sbw"
         dF, dR = _stiffness_directions(sys_name, P, v)
         metrics["robustness"] = _robustness(
             A_cl, dF, dR, region, rmax, metrics["in_region"].astype(bool)

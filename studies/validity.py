@@ -29,7 +29,6 @@ machine, not an error of the code.
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -48,7 +47,7 @@ from ..models.nonlinear import (
     steady_state_sweep,
     tyre_force,
 )
-from .claims import Claim, format_claims, write_claims
+from .claims import Claim, write_claims
 
 __all__ = [
     "CLAIM_AY_G",
@@ -57,9 +56,7 @@ __all__ = [
     "METRICS",
     "Threshold",
     "ValidityResult",
-    "add_arguments",
     "check_sweep_options",
-    "run",
     "validity_study",
 ]
 
@@ -798,63 +795,3 @@ def validity_study(
         F_R=arrays["F_R"],
         branch_end=ends,
     )
-
-
-# ---------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``rwsteer reproduce validity``."""
-    from rwsteer.cli import add_output_args, add_vehicle_args
-
-    add_vehicle_args(parser)
-    add_output_args(parser, default="results/validity")
-    parser.add_argument(
-        "--speed",
-        action="append",
-        type=float,
-        default=[],
-        metavar="V",
-        help="speed [m/s] (repeatable; default: "
-        + ", ".join(f"{s:g}" for s in DEFAULT_SPEEDS)
-        + ")",
-    )
-    parser.add_argument(
-        "--max-steer",
-        type=float,
-        default=DEFAULT_MAX_STEER_DEG,
-        metavar="DEG",
-        help=f"steering lock [deg] (default: {DEFAULT_MAX_STEER_DEG:g})",
-    )
-    parser.add_argument(
-        "--steps",
-        type=int,
-        default=DEFAULT_STEPS,
-        metavar="N",
-        help=f"steering angles per sweep (default: {DEFAULT_STEPS})",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the study, print the claims table and write the files; returns 0.
-
-    A FAILed claim is a finding about the paper's statement, not an error: the exit
-    status stays 0. Bad input raises :class:`ParameterError` / ``OutputExistsError``,
-    which the CLI reports on one line (status 2).
-    """
-    from rwsteer.cli import params_from_args
-
-    params = params_from_args(args)
-    speeds = validate_speeds(args.speed if args.speed else DEFAULT_SPEEDS)
-    check_sweep_options(args.max_steer, args.steps)
-    prepare_output_dir(args.out, force=args.force)  # refuse before computing
-    result = validity_study(params, speeds, max_steer_deg=args.max_steer, steps=args.steps)
-    written = result.write(args.out, force=True)
-    claims = result.claims()
-    print(format_claims(claims))
-    print()
-    print(result.summary())
-    n_fail = sum(not c.passed for c in claims)
-    print(
-        f"{len(claims) - n_fail} of {len(claims)} claims PASS; "
-        f"wrote {len(written)} files to {args.out}"
-    )
-    return 0

@@ -39,7 +39,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from rwsteer import cli, cli_export
+from rwsteer import cli
+from rwsteer.cli import export as cli_export
 from rwsteer._io import OutputExistsError
 from rwsteer.design import (
     DEFAULT_REGION,
@@ -871,7 +872,6 @@ def test_regenerate_command_reproduces_the_files(
     argv = shlex.split(block.replace("\\\n", " "))
     assert argv[:2] == ["rwsteer", "export-c"]
     argv = [str(tmp_path / "second") if a == "DIR" else a for a in argv[1:]]
-    monkeypatch.setattr(cli, "_REGISTRY", [cli_export.register])
     assert cli.main(argv) == 0
     for f in files:
         assert (tmp_path / "second" / f.name).read_bytes() == f.read_bytes(), f.name
@@ -906,7 +906,6 @@ def test_c_literal_refuses_non_finite_and_overflow() -> None:
 def run(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], *argv: str
 ) -> tuple[int, str, str]:
-    monkeypatch.setattr(cli, "_REGISTRY", [cli_export.register])
     code = cli.main(list(argv))
     out, err = capsys.readouterr()
     return code, out, err

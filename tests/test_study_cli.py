@@ -35,7 +35,7 @@ from rwsteer.models import DEFAULT_VEHICLE
 from rwsteer.studies import DESIGNS
 from rwsteer.studies import report as report_mod
 from rwsteer.studies.report import FIGURES
-from rwsteer.studies.study_cli import ProgressBar
+from rwsteer.cli.study import ProgressBar
 
 PNG = b"\x89PNG\r\n\x1a\n stand-in"
 SVG = b"<svg xmlns='http://www.w3.org/2000/svg'/>"

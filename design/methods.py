@@ -1,0 +1,686 @@
+"""One entry point for every design method: :func:`design` and its registry.
+
+Every state-feedback design of the toolkit is reached through :func:`design`, which
+returns one immutable :class:`DesignResult`: the speed grid, the gains ``K`` of shape
+``(N, n)`` with **u = −K x** (motor voltage ``u`` [V], plant state order
+``[beta, r, phi_dot, phi]``, ``+ [i]`` on the ``sbw-full`` plant), the plant and
+closed-loop matrices, the closed-loop poles, the pole-region flags and the options
+used. The study (:func:`rwsteer.studies.speed_sweep`), the C export
+(:func:`rwsteer.design.export_c`), ``rwsteer design`` and :mod:`rwsteer.testing` all go
+through it.
+
+Adding a method touches this module only: its name in :data:`Method` and one
+:class:`MethodSpec` entry in :data:`REGISTRY` (what it does, which options it takes,
+and the function that computes its gains).
+
+Options that a method does not use are refused (:class:`~rwsteer.errors.ParameterError`
+naming the option and the methods that use it), so a misspelt design never runs
+silently with defaults.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Final, Literal, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..models.linear import LinearSweep, linearize_sweep, sorted_poles
+from ..models.parameters import ParameterError, Parameters, validate_speeds
+from ..models.symbolic import Convention, check_convention
+from .damping import DampingSchedule, damping_schedule
+from .emulation import back_emf_damping, emulation_gains
+from .lqr import FEEL_Q_SCALE, bryson_weights, feel_lqr_design, feel_lqr_weights, lqr_design
+from .regions import DEFAULT_REGION, PoleRegion
+
+if TYPE_CHECKING:
+    from .certificates import Certificate
+
+__all__ = [
+    "METHODS",
+    "OPTIONS",
+    "REGISTRY",
+    "DesignOptions",
+    "DesignResult",
+    "Method",
+    "MethodSpec",
+    "Option",
+    "check_method",
+    "clean_gains",
+    "design",
+    "users_of",
+]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+Method = Literal["emulation", "optimal-damping", "lqr", "feel-lqr"]
+"""Names of the design methods (``rwsteer design --method``, ``export-c --method``)."""
+
+METHODS: Final[tuple[Method, ...]] = get_args(Method)
+"""Every :data:`Method`, in report order."""
+
+Option = Literal["damping", "rho", "back_emf_compensation"]
+"""Method-specific options of :func:`design` (the others apply to every method)."""
+
+OPTIONS: Final[tuple[Option, ...]] = get_args(Option)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DesignOptions:
+    """The options a design was computed with (defaults resolved).
+
+    Attributes
+    ----------
+    region : PoleRegion
+        Region the closed-loop poles are checked against (and that ``optimal-damping``
+        designs for).
+    full : bool
+        Designed on ``sbw-full`` (with the motor inductance) instead of ``sbw``.
+    convention : {"iso", "paper"}
+        Rear-steering sign convention of the plant.
+    damping : float or None
+        Fixed synthetic damping at the hand wheel [N m s/rad] (``emulation``,
+        ``feel-lqr``); None where the method does not use it.
+    rho : float or None
+        ``feel-lqr`` weight on the deviation from the emulation voltage [1/V²].
+    back_emf_compensation : bool or None
+        Emulation law with the ``K_B φ̇`` term; None for ``lqr``.
+    """
+
+    region: PoleRegion
+    full: bool
+    convention: Convention
+    damping: float | None = None
+    rho: float | None = None
+    back_emf_compensation: bool | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (the region as :meth:`PoleRegion.as_dict`)."""
+        return {
+            "region": self.region.as_dict(),
+            "full": self.full,
+            "convention": self.convention,
+            "damping": self.damping,
+            "rho": self.rho,
+            "back_emf_compensation": self.back_emf_compensation,
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Gains:
+    """What a method's gain function returns (before the closed loop is formed)."""
+
+    K: FloatArray
+    damping: FloatArray | None = None
+    schedule: DampingSchedule | None = None
+    Q: FloatArray | None = None
+    R: FloatArray | None = None
+    N: FloatArray | None = None
+    settings: tuple[tuple[str, str], ...] = ()
+    summary: str = ""
+
+
+GainFunction = Callable[[Parameters, FloatArray, LinearSweep, DesignOptions], _Gains]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MethodSpec:
+    """One registered design method.
+
+    Attributes
+    ----------
+    name : Method
+        The method's name.
+    description : str
+        One line for tables and ``--help``.
+    options : frozenset of Option
+        Method-specific options it uses (the others are refused).
+    designs_for_region : bool
+        True if the region shapes the gains (not only checks them).
+    closed_form : bool
+        True if the gain is an explicit formula in the speed (exported as generated
+        code rather than as an interpolated table).
+    gains : callable
+        ``(params, speeds, plant, options) -> gains`` (private contract).
+    """
+
+    name: Method
+    description: str
+    options: frozenset[Option]
+    designs_for_region: bool
+    closed_form: bool
+    gains: GainFunction = field(repr=False)
+
+
+# ------------------------------------------------------------------ the methods
+def _emulation_settings(params: Parameters, o: DesignOptions, given: bool) -> list[tuple[str, str]]:
+    source = "given" if given else "the motor's back-EMF damping K_M K_B i_H^2 / R"
+    return [
+        ("synthetic damping d at the hand wheel", f"{o.damping!r} N m s/rad ({source})"),
+        ("back-EMF compensation (K_B phi_dot in u)", _on(o.back_emf_compensation)),
+        ("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"),
+    ]
+
+
+def _on(flag: bool | None) -> str:
+    return "on" if flag else "off"
+
+
+def _emulation(params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions) -> _Gains:
+    d = float(o.damping if o.damping is not None else back_emf_damping(params))
+    dvec = np.full(v.shape, d)
+    K = emulation_gains(
+        params,
+        v,
+        dvec,
+        back_emf_compensation=bool(o.back_emf_compensation),
+        convention=o.convention,
+        full=o.full,
+    )
+    return _Gains(
+        K=K,
+        damping=dvec,
+        summary=(
+            f"emulation law (Kis & Janosi 2011, 3.2), damping {d:.6g} N m s/rad, "
+            f"back-EMF compensation {_on(o.back_emf_compensation)}, C_F_hat {params.C_F:.6g} N/rad"
+        ),
+    )
+
+
+def _optimal_damping(
+    params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions
+) -> _Gains:
+    sched = damping_schedule(
+        params,
+        v,
+        o.region,
+        full=o.full,
+        back_emf_compensation=bool(o.back_emf_compensation),
+        convention=o.convention,
+    )
+    return _Gains(
+        K=sched.K,
+        damping=sched.damping,
+        schedule=sched,
+        settings=(
+            ("damping search range", f"{sched.d_range} N m s/rad"),
+            ("back-EMF compensation (K_B phi_dot in u)", _on(o.back_emf_compensation)),
+            ("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"),
+        ),
+        summary=(
+            f"emulation law with the optimal damping schedule for {o.region.describe()}, "
+            f"back-EMF compensation {_on(o.back_emf_compensation)}"
+        ),
+    )
+
+
+def _lqr(params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions) -> _Gains:
+    K, _, _ = lqr_design(params, v, full=o.full, convention=o.convention)
+    Qb, Rb = bryson_weights(plant.states, params=params)
+    n = len(plant.states)
+    return _Gains(
+        K=K,
+        Q=np.broadcast_to(Qb, (v.size, n, n)),
+        R=np.broadcast_to(Rb, (v.size, 1, 1)),
+        settings=(
+            ("Q (Bryson's rule, default maxima)", _diag(Qb)),
+            ("R", f"[[{float(Rb[0, 0])!r}]] 1/V^2"),
+        ),
+        summary="LQR with Bryson weights (u = motor voltage)",
+    )
+
+
+def _feel_lqr(params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions) -> _Gains:
+    d = float(o.damping if o.damping is not None else back_emf_damping(params))
+    dvec = np.full(v.shape, d)
+    kw: dict[str, Any] = {
+        "damping": dvec,
+        "rho": o.rho,
+        "full": o.full,
+        "back_emf_compensation": bool(o.back_emf_compensation),
+        "convention": o.convention,
+    }
+    K, _, _ = feel_lqr_design(params, v, **kw)
+    Q, R, N = feel_lqr_weights(params, v, **kw)
+    Qb, _ = bryson_weights(plant.states, params=params)
+    rho = 1.0 / params.U_max**2 if o.rho is None else o.rho
+    return _Gains(
+        K=K,
+        damping=dvec,
+        Q=Q,
+        R=R,
+        N=N,
+        settings=(
+            ("rho (weight on u - u_emul)", f"{rho!r} 1/V^2"),
+            ("Q", f"{FEEL_Q_SCALE!r} × Bryson Q = {_diag(FEEL_Q_SCALE * Qb)}"),
+        ),
+        summary=f"feel-weighted LQR around the emulation law with damping {d:.6g} N m s/rad",
+    )
+
+
+def _diag(Q: FloatArray) -> str:
+    return "diag(" + ", ".join(f"{x:.6g}" for x in np.diag(Q)) + ")"
+
+
+REGISTRY: Final[Mapping[Method, MethodSpec]] = MappingProxyType(
+    {
+        "emulation": MethodSpec(
+            name="emulation",
+            description="emulation law (virtual front-axle aligning torque), fixed damping",
+            options=frozenset({"damping", "back_emf_compensation"}),
+            designs_for_region=False,
+            closed_form=True,
+            gains=_emulation,
+        ),
+        "optimal-damping": MethodSpec(
+            name="optimal-damping",
+            description="emulation law with the smallest damping d*(v) that reaches the region",
+            options=frozenset({"back_emf_compensation"}),
+            designs_for_region=True,
+            closed_form=False,
+            gains=_optimal_damping,
+        ),
+        "lqr": MethodSpec(
+            name="lqr",
+            description="LQR with Bryson weights",
+            options=frozenset(),
+            designs_for_region=False,
+            closed_form=False,
+            gains=_lqr,
+        ),
+        "feel-lqr": MethodSpec(
+            name="feel-lqr",
+            description="feel-weighted LQR around the emulation law, fixed damping",
+            options=frozenset({"damping", "rho", "back_emf_compensation"}),
+            designs_for_region=False,
+            closed_form=False,
+            gains=_feel_lqr,
+        ),
+    }
+)
+"""Every design method by name (read-only)."""
+
+
+def check_method(method: object) -> Method:
+    """Return ``method`` if it is a registered :data:`Method` (exact match), else raise."""
+    for m in METHODS:
+        if method == m and isinstance(method, str):
+            return m
+    raise ParameterError(f"method = {method!r} is unknown; allowed: {', '.join(METHODS)}")
+
+
+def users_of(option: Option) -> tuple[Method, ...]:
+    """Methods that take a method-specific option, in :data:`METHODS` order."""
+    return tuple(m for m in METHODS if option in REGISTRY[m].options)
+
+
+# ------------------------------------------------------------------ the result
+def _frozen(a: ArrayLike | None) -> Any:
+    if a is None:
+        return None
+    out = np.array(a)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class DesignResult:
+    """A design on a speed grid: gains, closed loops, poles and the options used.
+
+    Every array is read-only.
+
+    Attributes
+    ----------
+    method : Method
+        The design method.
+    params : Parameters
+        The machine (plant and controller parameters).
+    options : DesignOptions
+        The options used, defaults resolved.
+    states : tuple of str
+        Plant state order of ``K``, ``A`` and ``A_cl``.
+    speeds : numpy.ndarray
+        ``(N,)`` [m/s].
+    K : numpy.ndarray
+        ``(N, n)`` gains, **u = −K x** [V per state unit].
+    damping : numpy.ndarray or None
+        ``(N,)`` synthetic damping at the hand wheel [N m s/rad] (emulation designs).
+    A, B : numpy.ndarray
+        Plant ``(N, n, n)`` and its inputs ``[u, tau_D]``, ``(N, n, 2)``.
+    A_cl : numpy.ndarray
+        ``(N, n, n)`` closed-loop matrices ``A − B_u K``.
+    poles : numpy.ndarray
+        ``(N, n)`` closed-loop poles [1/s], least stable first.
+    in_region : numpy.ndarray
+        ``(N,)`` bool: every pole in ``options.region``.
+    region_feasible : numpy.ndarray or None
+        ``(N,)`` bool for ``optimal-damping``: some damping reaches the region.
+    schedule : DampingSchedule or None
+        The damping schedule of ``optimal-damping``.
+    Q, R, N : numpy.ndarray or None
+        LQR weights per speed, ``(N, n, n)``, ``(N, 1, 1)``, ``(N, n, 1)``.
+    settings : tuple of (str, str)
+        Method settings as (name, value) rows (the export's README).
+    description : str
+        One line describing the design and its settings.
+    """
+
+    method: Method
+    params: Parameters
+    options: DesignOptions
+    states: tuple[str, ...]
+    speeds: FloatArray
+    K: FloatArray
+    damping: FloatArray | None
+    A: FloatArray
+    B: FloatArray
+    A_cl: FloatArray
+    poles: ComplexArray
+    in_region: NDArray[np.bool_]
+    region_feasible: NDArray[np.bool_] | None = None
+    schedule: DampingSchedule | None = None
+    Q: FloatArray | None = None
+    R: FloatArray | None = None
+    N: FloatArray | None = None
+    settings: tuple[tuple[str, str], ...] = ()
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("speeds", "K", "damping", "A", "B", "A_cl", "poles", "in_region"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        for name in ("region_feasible", "Q", "R", "N"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    def __len__(self) -> int:
+        return int(self.speeds.shape[0])
+
+    @property
+    def region(self) -> PoleRegion:
+        """The pole region of ``in_region`` (``options.region``)."""
+        return self.options.region
+
+    @property
+    def spectral_abscissa(self) -> FloatArray:
+        """Largest real part of the closed-loop poles at each speed [1/s], ``(N,)``."""
+        out: FloatArray = self.poles.real.max(axis=1)
+        return out
+
+    def index(self, speed: float) -> int:
+        """Grid index of ``speed`` [m/s] (it must be a grid speed, within 1e-9 m/s)."""
+        k = int(np.argmin(np.abs(self.speeds - speed)))
+        if not abs(float(self.speeds[k]) - float(speed)) <= 1e-9 * max(1.0, abs(speed)):
+            raise ParameterError(
+                f"speed = {speed!r} m/s is not on the design grid; allowed: one of the "
+                f"{len(self)} grid speeds {float(self.speeds[0]):g}..{float(self.speeds[-1]):g}"
+            )
+        return k
+
+    def to_control(self, speed: float) -> Any:
+        """The closed loop at one grid speed as a :class:`control.StateSpace`.
+
+        Input the driver's hand-wheel torque ``tau_D`` [N m]; outputs the plant states
+        and the voltage ``u = −K x`` [V]; named states, inputs and outputs.
+        """
+        import control
+
+        k = self.index(speed)
+        n = len(self.states)
+        C = np.vstack([np.eye(n), -self.K[k][None, :]])
+        return control.ss(
+            self.A_cl[k],
+            self.B[k][:, 1:2],
+            C,
+            np.zeros((n + 1, 1)),
+            states=list(self.states),
+            inputs=["tau_D"],
+            outputs=[*self.states, "u"],
+            name=f"{self.method}@{float(self.speeds[k]):g}m/s",
+        )
+
+    def certificates(self) -> tuple[Certificate, ...]:
+        """A pole-region certificate of each closed loop (no SDP; see
+        :func:`rwsteer.design.certify_batch`)."""
+        from .certificates import certify_batch
+
+        return tuple(certify_batch(self.A_cl, self.region))
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per speed: speed, damping, in region, abscissa, least damping ratio."""
+        mag = np.abs(self.poles)
+        zeta = np.where(mag > 0, -self.poles.real / np.where(mag > 0, mag, 1.0), 1.0)
+        rows = []
+        for k, v in enumerate(self.speeds):
+            rows.append(
+                {
+                    "speed": float(v),
+                    "damping": None if self.damping is None else float(self.damping[k]),
+                    "in_region": bool(self.in_region[k]),
+                    "spectral_abscissa": float(self.poles[k].real.max()),
+                    "min_damping_ratio": float(zeta[k].min()),
+                }
+            )
+        return rows
+
+    def to_json(self, *, certify: bool = True) -> dict[str, Any]:
+        """The JSON document of ``rwsteer design --json`` (``certify=False`` skips the
+        certificates and says so in each row)."""
+        certs: tuple[Any, ...] | None = self.certificates() if certify else None
+        rows = []
+        for k, v in enumerate(self.speeds):
+            if certs is not None:
+                cert = certs[k].as_dict()
+            else:
+                cert = {
+                    "status": "not-certified",
+                    "message": "certification skipped (--no-certify)",
+                }
+            row: dict[str, Any] = {
+                "speed": float(v),
+                "K": clean_gains(self.K[k]).tolist(),
+                "damping": None if self.damping is None else float(self.damping[k]),
+                "poles": [[float(z.real), float(z.imag)] for z in self.poles[k]],
+                "A_cl": self.A_cl[k].tolist(),
+                "Q": None if self.Q is None else self.Q[k].tolist(),
+                "R": None if self.R is None else self.R[k].tolist(),
+                "N": None if self.N is None else self.N[k].tolist(),
+                "in_region": bool(self.in_region[k]),
+                "certificate": cert,
+            }
+            if self.region_feasible is not None:
+                row["region_feasible"] = bool(self.region_feasible[k])
+            rows.append(row)
+        return {
+            "method": self.method,
+            "states": list(self.states),
+            "input": "u",
+            "parameters": self.params.as_dict(),
+            "region": self.region.as_dict(),
+            "options": self.options.as_dict(),
+            "results": rows,
+        }
+
+
+def clean_gains(K: ArrayLike) -> FloatArray:
+    """One gain row ``(n,)`` with rounding-level entries set to exactly 0.
+
+    An entry is rounding level when ``|K_j| <= 1e-12 · max |K|`` (the gains are computed
+    to about 1e-15 relative; 1e-12 leaves a wide margin), e.g. the LQR gain on the motor
+    angle that is exactly 0 in theory and ``-6.9e-18`` in floating point.
+    """
+    k = np.asarray(K, dtype=float)
+    scale = float(np.max(np.abs(k))) if k.size else 0.0
+    out: FloatArray = np.where(np.abs(k) <= 1e-12 * scale, 0.0, k)
+    return out
+
+
+# ------------------------------------------------------------------ the entry point
+def _resolve_options(
+    spec: MethodSpec,
+    params: Parameters,
+    *,
+    region: PoleRegion,
+    full: bool,
+    convention: Convention,
+    given: Mapping[Option, object],
+) -> DesignOptions:
+    """The options of one design with defaults resolved; refuses options it does not use."""
+    for name, value in given.items():
+        if value is not None and name not in spec.options:
+            users = ", ".join(users_of(name)) or "none"
+            raise ParameterError(
+                f"{name} = {value!r} does not apply to method {spec.name!r}; it is used by: {users}"
+            )
+    damping = rho = bec = None
+    if "damping" in spec.options:
+        d = given.get("damping")
+        damping = (
+            back_emf_damping(params)
+            if d is None
+            else _real("damping", d, "N m s/rad", positive=False)
+        )
+    if "rho" in spec.options and given.get("rho") is not None:
+        rho = _real("rho", given["rho"], "1/V^2", positive=True)
+    if "back_emf_compensation" in spec.options:
+        flag = given.get("back_emf_compensation")
+        if flag is not None and not isinstance(flag, bool | np.bool_):
+            raise ParameterError(
+                f"back_emf_compensation = {flag!r} is not allowed; allowed: True or False"
+            )
+        bec = True if flag is None else bool(flag)
+    return DesignOptions(
+        region=region,
+        full=full,
+        convention=convention,
+        damping=damping,
+        rho=rho,
+        back_emf_compensation=bec,
+    )
+
+
+def _real(name: str, value: object, unit: str, *, positive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(f"{name} = {value!r} is not a real number [{unit}]")
+    x = float(value)
+    ok = math.isfinite(x) and (x > 0 if positive else x >= 0)
+    if not ok:
+        allowed = "finite, > 0" if positive else "finite, >= 0"
+        raise ParameterError(f"{name} = {x!r} {unit} is not allowed; allowed: {allowed}")
+    return x
+
+
+def design(
+    method: Method,
+    params: Parameters,
+    speeds: ArrayLike,
+    *,
+    region: PoleRegion = DEFAULT_REGION,
+    damping: float | None = None,
+    rho: float | None = None,
+    back_emf_compensation: bool | None = None,
+    full: bool = False,
+    convention: Convention = "iso",
+) -> DesignResult:
+    """Compute one design method on a speed grid.
+
+    Parameters
+    ----------
+    method
+        One of :data:`METHODS`: ``"emulation"`` (the explicit emulation law with a fixed
+        ``damping``), ``"optimal-damping"`` (the emulation law with the smallest damping
+        putting the poles in ``region`` at each speed), ``"lqr"`` (Bryson weights) or
+        ``"feel-lqr"`` (LQR staying close to the emulation law with ``damping``).
+    params
+        Machine parameters (plant and controller).
+    speeds
+        Speeds [m/s], ``(N,)``, each finite and > 0.
+    region
+        Pole region every closed loop is checked against; ``optimal-damping`` designs
+        for it.
+    damping
+        Synthetic damping at the hand wheel [N m s/rad], finite and >= 0, for
+        ``emulation`` and ``feel-lqr``; :func:`rwsteer.design.back_emf_damping` when
+        omitted.
+    rho
+        ``feel-lqr`` weight on the voltage deviation from the emulation law [1/V²],
+        > 0; ``1 / U_max²`` when omitted.
+    back_emf_compensation
+        Emulation law with the ``K_B φ̇`` term (default on) for the emulation-based
+        methods.
+    full
+        Design on ``sbw-full`` (with the motor inductance; states ``+ [i]``).
+    convention
+        Rear-steering sign convention, ``"iso"`` or ``"paper"``.
+
+    Returns
+    -------
+    DesignResult
+        Gains ``K`` of shape ``(N, n)`` with **u = −K x**.
+
+    Raises
+    ------
+    ParameterError
+        Unknown method, bad speeds, region or option value, or an option the method
+        does not use (e.g. ``damping`` for ``lqr``).
+
+    Examples
+    --------
+    >>> from rwsteer.design import design
+    >>> from rwsteer.models import Parameters
+    >>> res = design("lqr", Parameters.reference(), [5.0, 10.0])
+    >>> res.K.shape, bool(res.in_region.all())
+    ((2, 4), True)
+    """
+    m = check_method(method)
+    spec = REGISTRY[m]
+    if not isinstance(params, Parameters):
+        raise ParameterError(f"params must be a Parameters instance, got {type(params).__name__}")
+    if not isinstance(region, PoleRegion):
+        raise ParameterError(f"region = {region!r} is not allowed; allowed: a PoleRegion")
+    if not isinstance(full, bool | np.bool_):
+        raise ParameterError(f"full = {full!r} is not allowed; allowed: True or False")
+    conv = check_convention(convention)
+    v = validate_speeds(speeds)
+    opts = _resolve_options(
+        spec,
+        params,
+        region=region,
+        full=bool(full),
+        convention=conv,
+        given={"damping": damping, "rho": rho, "back_emf_compensation": back_emf_compensation},
+    )
+    plant = linearize_sweep("sbw-full" if full else "sbw", v, params, convention=conv)
+    g = spec.gains(params, v, plant, opts)
+    K = np.asarray(g.K, dtype=float)
+    Bu = plant.B[:, :, plant.inputs.index("u")]
+    A_cl = plant.A - Bu[:, :, None] * K[:, None, :]
+    poles = sorted_poles(np.linalg.eigvals(A_cl))
+    settings: tuple[tuple[str, str], ...] = (("convention", conv),)
+    if "damping" in spec.options:
+        settings += tuple(_emulation_settings(params, opts, damping is not None))
+    settings += g.settings
+    return DesignResult(
+        method=m,
+        params=params,
+        options=opts,
+        states=plant.states,
+        speeds=v,
+        K=K,
+        damping=g.damping,
+        A=plant.A,
+        B=plant.B,
+        A_cl=A_cl,
+        poles=poles,
+        in_region=region.contains_each(poles),
+        region_feasible=None if g.schedule is None else g.schedule.feasible,
+        schedule=g.schedule,
+        Q=g.Q,
+        R=g.R,
+        N=g.N,
+        settings=settings,
+        description=g.summary,
+    )

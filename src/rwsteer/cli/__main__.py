@@ -1,0 +1,7 @@
+"""``python -m rwsteer.cli``: the same as the ``rwsteer`` command."""
+
+import sys
+
+from rwsteer.cli import main
+
+sys.exit(main())

@@ -1,0 +1,119 @@
+"""``rwsteer design``: state-feedback gains u = −K x of one method on a speed grid."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Final
+
+from ._args import (
+    add_convention_arg,
+    add_region_arg,
+    add_speed_args,
+    add_vehicle_args,
+    nonnegative_float,
+    params_from_args,
+    positive_float,
+    region_from_args,
+    speeds_from_args,
+)
+
+NAME: Final = "design"
+HELP: Final = "state-feedback gains u = -K x on the steer-by-wire plant"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``rwsteer design``."""
+    from rwsteer.design import METHODS
+
+    p.add_argument("--method", required=True, choices=METHODS, help="design method")
+    add_speed_args(p)
+    p.add_argument(
+        "--damping",
+        type=nonnegative_float,
+        default=None,
+        metavar="D",
+        help="synthetic damping at the hand wheel [N m s/rad] for emulation and "
+        "feel-lqr (default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
+    )
+    add_region_arg(
+        p,
+        help="pole region checked (and designed for by optimal-damping); "
+        "default decay=0.2,damping=0.2",
+    )
+    p.add_argument(
+        "--rho",
+        type=positive_float,
+        default=None,
+        help="feel-lqr weight on the voltage deviation [1/V^2] (default 1/U_max^2)",
+    )
+    p.add_argument("--full", action="store_true", help="design on the plant with inductance")
+    p.add_argument(
+        "--no-back-emf-compensation",
+        action="store_true",
+        help="emulation law without the K_B phi_dot term",
+    )
+    add_convention_arg(p)
+    add_vehicle_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--no-certify",
+        action="store_true",
+        help="skip the pole-region certificate of each closed loop",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the design as a table or one JSON object; returns 0."""
+    from rwsteer.design import clean_gains, design
+
+    params = params_from_args(args)
+    speeds = speeds_from_args(args)
+    result = design(
+        args.method,
+        params,
+        speeds,
+        region=region_from_args(args.region),
+        damping=args.damping,
+        rho=args.rho,
+        back_emf_compensation=False if args.no_back_emf_compensation else None,
+        full=args.full,
+        convention=args.convention,
+    )
+    if args.json:
+        print(json.dumps(result.to_json(certify=not args.no_certify), allow_nan=False))
+        return 0
+    certs = None if args.no_certify else result.certificates()
+    print(
+        f"method {result.method}; region {result.region.describe()}; u = -K x [V], "
+        f"states [{', '.join(result.states)}]"
+    )
+    units = ", ".join(
+        f"K_{s} [V/({u})]" if "/" in u else f"K_{s} [V/{u}]"
+        for s, u in zip(result.states, _units(result.states), strict=True)
+    )
+    print(f"gains: {units}")
+    head = (
+        f"{'speed':>7}  {'damping':>9}  {'in region':>9}  {'abscissa':>9}  {'certificate':>13}  K"
+    )
+    print(head)
+    print(f"{'[m/s]':>7}  {'[N m s/rad]':>9}  {'':>9}  {'[1/s]':>9}  {'':>13}")
+    for row, K, cert in zip(result.summary(), result.K, certs or [None] * len(result), strict=True):
+        d = "-" if row["damping"] is None else f"{row['damping']:.4g}"
+        gains = "  ".join(f"{x:+.5g}" for x in clean_gains(K))
+        status = "skipped" if cert is None else cert.status
+        print(
+            f"{row['speed']:7.3f}  {d:>9}  {('yes' if row['in_region'] else 'NO'):>9}  "
+            f"{row['spectral_abscissa']:9.4g}  {status:>13}  {gains}"
+        )
+    if certs is not None:
+        for row, cert in zip(result.summary(), certs, strict=True):
+            if cert.status != "certified":
+                print(f"  {row['speed']:g} m/s: {cert.status}: {cert.message}")
+    return 0
+
+
+def _units(states: tuple[str, ...]) -> list[str]:
+    from rwsteer.models.symbolic import STATE_UNITS
+
+    return [STATE_UNITS.get(s, "?") for s in states]

@@ -1,0 +1,110 @@
+"""``rwsteer export-c``: write a designed controller as C99 source for the ECU.
+
+Every option maps one to one to :func:`rwsteer.design.export_c`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from typing import Final
+
+from ._args import (
+    add_convention_arg,
+    add_output_args,
+    add_region_arg,
+    add_vehicle_args,
+    nonnegative_float,
+    params_from_args,
+    parse_speeds,
+)
+
+NAME: Final = "export-c"
+HELP: Final = "write a designed controller (u = -K x, volts) as C99 source for the ECU"
+
+DEFAULT_SPEEDS_SPEC: Final = "1:30:0.5"
+"""``--speeds`` default: :data:`rwsteer.design.export_c.DEFAULT_EXPORT_SPEEDS` as text."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``rwsteer export-c``."""
+    from rwsteer.design import METHODS
+    from rwsteer.design.export_c import EXPORT_REALS
+
+    p.description = (
+        "Write <prefix>.h, <prefix>.c (and for the emulation law the CasADi-generated "
+        "gain), README.md and CMakeLists.txt into --out."
+    )
+    p.add_argument("--method", required=True, choices=METHODS, help="design method")
+    p.add_argument(
+        "--speeds",
+        default=DEFAULT_SPEEDS_SPEC,
+        metavar="START:STOP:STEP",
+        help=f"speed grid [m/s], at least 2 points (default {DEFAULT_SPEEDS_SPEC}); "
+        "the C code clamps outside [START, STOP]",
+    )
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--damping",
+        type=nonnegative_float,
+        default=None,
+        metavar="D",
+        help="synthetic damping at the hand wheel [N m s/rad] for emulation and feel-lqr "
+        "(default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
+    )
+    add_region_arg(group, help="pole region of optimal-damping (default decay=0.2,damping=0.2)")
+    add_vehicle_args(p)
+    p.add_argument(
+        "--real",
+        choices=EXPORT_REALS,
+        default="double",
+        help="C floating type of the interface and tables (default double)",
+    )
+    p.add_argument(
+        "--prefix",
+        default="rwsteer",
+        help="C name and file prefix, a C identifier (default rwsteer)",
+    )
+    add_convention_arg(p)
+    p.add_argument(
+        "--no-back-emf-compensation",
+        action="store_true",
+        help="emulation law without the K_B phi_dot term",
+    )
+    add_output_args(p, default=None, required=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Export the design and list the files written; returns 0."""
+    from rwsteer.design import UnstableExportWarning, export_c
+
+    params = params_from_args(args)
+    speeds = parse_speeds(args.speeds)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnstableExportWarning)
+        files = export_c(
+            args.method,
+            params,
+            args.out,
+            speeds=speeds,
+            damping=args.damping,
+            region=args.region,
+            real=args.real,
+            prefix=args.prefix,
+            convention=args.convention,
+            back_emf_compensation=not args.no_back_emf_compensation,
+            force=args.force,
+        )
+    for w in caught:
+        if issubclass(w.category, UnstableExportWarning):
+            print(f"rwsteer: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    print(
+        f"exported {args.method} ({args.real}) for {speeds[0]:g} to {speeds[-1]:g} m/s "
+        f"as {args.prefix}_gains / {args.prefix}_voltage:"
+    )
+    for f in files:
+        print(f"  {f}")
+    return 0
