@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.rwsteer-installed
 
-.PHONY: study reproduce bench test lint typecheck pytest docs docs-figures clean
+.PHONY: study reproduce bench test lint imports typecheck pytest docs docs-figures clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,12 +30,17 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/c_voltage.py
 
-## Everything CI checks: lint, format, types, tests (with the docstring examples), docs.
-test: $(STAMP) lint typecheck pytest docs
+## Everything CI checks: lint, format, import contracts, types, tests (with the docstring
+## examples), docs.
+test: $(STAMP) lint imports typecheck pytest docs
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+## The architecture: layers cli -> studies -> design -> models, no import cycle.
+imports: $(STAMP)
+	$(BIN)/python tools/check_imports.py
 
 typecheck: $(STAMP)
 	$(BIN)/python tools/typecheck.py

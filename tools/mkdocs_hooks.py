@@ -12,30 +12,17 @@ points the Python handler at ``build/api-src``, so the sources are analysed stat
 
 from __future__ import annotations
 
-import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from layout import ROOT, build_tree  # noqa: E402 - the tools folder is not a package
+
 TREE = ROOT / "build" / "api-src"
-MAPPED = {"models": "models", "design": "design", "studies": "studies"}
-"""Sub-package name -> folder at the repository top (as in ``[tool.setuptools.package-dir]``)."""
-
-
-def build_tree(root: Path = ROOT, tree: Path = TREE) -> Path:
-    """(Re)create the mirrored source tree; return the package folder."""
-    package = tree / "rwsteer"
-    if tree.exists():
-        shutil.rmtree(tree)
-    package.mkdir(parents=True)
-    for entry in sorted((root / "src" / "rwsteer").iterdir()):
-        if entry.name != "__pycache__":
-            (package / entry.name).symlink_to(entry)
-    for name, folder in MAPPED.items():
-        (package / name).symlink_to(root / folder, target_is_directory=True)
-    return package
 
 
 def on_startup(**kwargs: Any) -> None:
     """MkDocs ``on_startup`` event: build the tree before any plugin reads it."""
-    build_tree()
+    build_tree(TREE)

@@ -15,19 +15,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SUBPACKAGES = ("models", "design", "studies")
+from layout import ROOT, build_tree
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory(prefix="rwsteer-mypy-") as tmp:
-        pkg = Path(tmp) / "rwsteer"
-        pkg.mkdir()
-        for entry in (ROOT / "src" / "rwsteer").iterdir():
-            if entry.name != "__pycache__":
-                (pkg / entry.name).symlink_to(entry)
-        for name in SUBPACKAGES:
-            (pkg / name).symlink_to(ROOT / name, target_is_directory=True)
+        pkg = build_tree(Path(tmp))
         env = dict(os.environ, MYPYPATH=tmp)
         targets = [str(pkg)] + [
             str(ROOT / d) for d in ("tests", "benchmarks", "tools") if any((ROOT / d).glob("*.py"))

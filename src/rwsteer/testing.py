@@ -22,11 +22,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .design.methods import DesignResult
 from .design.regions import PoleRegion
 
 __all__ = [
     "assert_certified",
     "assert_closed_loops_in_region",
+    "assert_design_in_region",
     "assert_poles_in_region",
     "assert_schedule_in_region",
 ]
@@ -108,6 +110,31 @@ def assert_closed_loops_in_region(
         raise AssertionError(
             f"{who}{len(failures)} of {v.size} speeds fail:\n" + "\n".join(failures)
         )
+
+
+def assert_design_in_region(
+    result: DesignResult, region: PoleRegion | None = None, *, tol: float = 0.0
+) -> None:
+    """Assert that every closed loop of a :func:`rwsteer.design.design` result has its
+    poles in ``region`` (the design's own region when omitted).
+
+    All failing speeds are reported, each with its poles and distances; for
+    ``optimal-damping`` the speeds where no damping reaches the region are named first.
+
+    Examples
+    --------
+    >>> from rwsteer.design import design
+    >>> from rwsteer.models import Parameters
+    >>> from rwsteer.testing import assert_design_in_region
+    >>> assert_design_in_region(design("lqr", Parameters.reference(), [5.0, 20.0, 40.0]))
+    """
+    if not isinstance(result, DesignResult):
+        raise TypeError(f"result must be a DesignResult, got {type(result).__name__}")
+    reg = result.region if region is None else region
+    if result.region_feasible is not None and not result.region_feasible.all():
+        bad = ", ".join(f"{v:g}" for v in result.speeds[~result.region_feasible])
+        raise AssertionError(f"{result.method}: no damping reaches the region at {bad} m/s")
+    assert_closed_loops_in_region(result.speeds, result.A_cl, reg, tol=tol, label=result.method)
 
 
 def assert_schedule_in_region(schedule: Any, *, tol: float = 0.0) -> None:
