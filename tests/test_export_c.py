@@ -40,8 +40,8 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from rwsteer import cli
-from rwsteer.cli import export as cli_export
 from rwsteer._io import OutputExistsError
+from rwsteer.cli import export as cli_export
 from rwsteer.design import (
     DEFAULT_REGION,
     back_emf_damping,

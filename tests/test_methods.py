@@ -55,7 +55,7 @@ def _reference_gains(method: str, p: Parameters, v: np.ndarray, **kw: object) ->
 
 
 def test_methods_are_the_literal_and_the_registry() -> None:
-    assert METHODS == get_args(Method)
+    assert get_args(Method) == METHODS
     assert tuple(REGISTRY) == METHODS
     for name, spec in REGISTRY.items():
         assert spec.name == name and spec.description

@@ -31,11 +31,11 @@ import pytest
 import rwsteer.models
 from rwsteer._io import STAGING_PREFIX
 from rwsteer.cli import main
+from rwsteer.cli.study import ProgressBar
 from rwsteer.models import DEFAULT_VEHICLE
 from rwsteer.studies import DESIGNS
 from rwsteer.studies import report as report_mod
 from rwsteer.studies.report import FIGURES
-from rwsteer.cli.study import ProgressBar
 
 PNG = b"\x89PNG\r\n\x1a\n stand-in"
 SVG = b"<svg xmlns='http://www.w3.org/2000/svg'/>"

@@ -18,7 +18,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from layout import ROOT, build_tree  # noqa: E402 - the tools folder is not a package
+from layout import ROOT, build_tree
 
 TREE = ROOT / "build" / "api-src"
 
