@@ -29,6 +29,7 @@ nav:
       - Reference vehicle: reference-vehicle.md
       - Exporting to C: export-c.md
       - Testing your designs: testing.md
+  - Architecture: architecture.md
   - API reference:
       - rwsteer.models: api/models.md
       - rwsteer.design: api/design.md

@@ -470,29 +470,33 @@ class DesignResult:
         """The JSON document of ``rwsteer design --json`` (``certify=False`` skips the
         certificates and says so in each row)."""
         certs: tuple[Any, ...] | None = self.certificates() if certify else None
+        skipped = {"status": "not-certified", "message": "certification skipped (--no-certify)"}
+        # whole stacks to nested lists in one call each (the per-row work is then cheap)
+        K = clean_gains(self.K).tolist()
+        poles = np.stack([self.poles.real, self.poles.imag], axis=-1).tolist()
+        A_cl = self.A_cl.tolist()
+        Q = None if self.Q is None else np.asarray(self.Q).tolist()
+        R = None if self.R is None else np.asarray(self.R).tolist()
+        N = None if self.N is None else np.asarray(self.N).tolist()
+        damping = None if self.damping is None else self.damping.tolist()
+        inside = self.in_region.tolist()
+        feasible = None if self.region_feasible is None else self.region_feasible.tolist()
         rows = []
-        for k, v in enumerate(self.speeds):
-            if certs is not None:
-                cert = certs[k].as_dict()
-            else:
-                cert = {
-                    "status": "not-certified",
-                    "message": "certification skipped (--no-certify)",
-                }
+        for k, v in enumerate(self.speeds.tolist()):
             row: dict[str, Any] = {
-                "speed": float(v),
-                "K": clean_gains(self.K[k]).tolist(),
-                "damping": None if self.damping is None else float(self.damping[k]),
-                "poles": [[float(z.real), float(z.imag)] for z in self.poles[k]],
-                "A_cl": self.A_cl[k].tolist(),
-                "Q": None if self.Q is None else self.Q[k].tolist(),
-                "R": None if self.R is None else self.R[k].tolist(),
-                "N": None if self.N is None else self.N[k].tolist(),
-                "in_region": bool(self.in_region[k]),
-                "certificate": cert,
+                "speed": v,
+                "K": K[k],
+                "damping": None if damping is None else damping[k],
+                "poles": poles[k],
+                "A_cl": A_cl[k],
+                "Q": None if Q is None else Q[k],
+                "R": None if R is None else R[k],
+                "N": None if N is None else N[k],
+                "in_region": inside[k],
+                "certificate": skipped if certs is None else certs[k].as_dict(),
             }
-            if self.region_feasible is not None:
-                row["region_feasible"] = bool(self.region_feasible[k])
+            if feasible is not None:
+                row["region_feasible"] = feasible[k]
             rows.append(row)
         return {
             "method": self.method,
@@ -506,14 +510,16 @@ class DesignResult:
 
 
 def clean_gains(K: ArrayLike) -> FloatArray:
-    """One gain row ``(n,)`` with rounding-level entries set to exactly 0.
+    """Gains ``(n,)`` or ``(N, n)`` with rounding-level entries set to exactly 0.
 
-    An entry is rounding level when ``|K_j| <= 1e-12 · max |K|`` (the gains are computed
-    to about 1e-15 relative; 1e-12 leaves a wide margin), e.g. the LQR gain on the motor
-    angle that is exactly 0 in theory and ``-6.9e-18`` in floating point.
+    An entry is rounding level when ``|K_j| <= 1e-12 · max_j |K_j|`` over its row (the
+    gains are computed to about 1e-15 relative; 1e-12 leaves a wide margin), e.g. a gain
+    that is exactly 0 in theory and ``-6.9e-18`` in floating point.
     """
     k = np.asarray(K, dtype=float)
-    scale = float(np.max(np.abs(k))) if k.size else 0.0
+    if k.size == 0:
+        return k
+    scale = np.max(np.abs(k), axis=-1, keepdims=True)
     out: FloatArray = np.where(np.abs(k) <= 1e-12 * scale, 0.0, k)
     return out
 

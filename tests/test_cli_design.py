@@ -451,10 +451,32 @@ def test_readable_table(capsys: pytest.CaptureFixture[str], method: str) -> None
     lines = out.splitlines()
     assert lines[0].startswith(f"method {method}; region {DEFAULT_REGION.describe()}")
     assert "u = -K x" in lines[0] and "[beta, r, phi_dot, phi]" in lines[0]
-    assert lines[1].split()[:4] == ["speed", "damping", "in", "region"]
-    assert len(lines) == 4
-    doc = design_json(capsys, "--method", method, "--speed", "10", "--speed", "20", "--no-certify")
-    for line, row in zip(lines[2:], doc["results"], strict=True):
+    assert lines[1].split() == [
+        "speed",
+        "damping",
+        "in_region",
+        "abscissa",
+        "certificate",
+        "K_beta",
+        "K_r",
+        "K_phi_dot",
+        "K_phi",
+    ]
+    assert lines[2].split() == [
+        "[m/s]",
+        "[N",
+        "m",
+        "s/rad]",
+        "[1/s]",
+        "[V/rad]",
+        "[V/(rad/s)]",
+        "[V/(rad/s)]",
+        "[V/rad]",
+    ]
+    doc = design_json(capsys, "--method", method, "--speed", "10", "--speed", "20")
+    data = lines[3:5]
+    notes = lines[5:]
+    for line, row in zip(data, doc["results"], strict=True):
         cells = line.split()
         assert float(cells[0]) == row["speed"]
         if row["damping"] is None:
@@ -463,14 +485,20 @@ def test_readable_table(capsys: pytest.CaptureFixture[str], method: str) -> None
             assert float(cells[1]) == pytest.approx(row["damping"], rel=1e-3)  # 4 digits
         assert cells[2] == ("yes" if row["in_region"] else "NO")
         assert float(cells[3]) == pytest.approx(row["poles"][0][0], rel=1e-3)  # abscissa
+        assert cells[4] == row["certificate"]["status"]
         # Five significant digits of each gain.
-        np.testing.assert_allclose([float(x) for x in cells[4:]], row["K"], rtol=1e-4, atol=0)
+        np.testing.assert_allclose([float(x) for x in cells[5:]], row["K"], rtol=1e-4, atol=0)
+    # every loop that is not certified is explained on a note line
+    explained = [r for r in doc["results"] if r["certificate"]["status"] != "certified"]
+    assert len(notes) == len(explained)
+    for note, row in zip(notes, explained, strict=True):
+        assert note.startswith(f"note: {row['speed']:g} m/s: {row['certificate']['status']}")
 
 
 def test_table_marks_a_design_outside_the_region(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(capsys, "design", "--method", "emulation", "--speed", "20", "--damping", "0")
     assert code == 0
-    assert out.splitlines()[2].split()[2] == "NO"
+    assert out.splitlines()[3].split()[2] == "NO"
 
 
 # ----------------------------------------------------------------- bad input

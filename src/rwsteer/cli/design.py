@@ -88,28 +88,40 @@ def run(args: argparse.Namespace) -> int:
         f"method {result.method}; region {result.region.describe()}; u = -K x [V], "
         f"states [{', '.join(result.states)}]"
     )
-    units = ", ".join(
-        f"K_{s} [V/({u})]" if "/" in u else f"K_{s} [V/{u}]"
-        for s, u in zip(result.states, _units(result.states), strict=True)
+    gain_names = [f"K_{s}" for s in result.states]
+    gain_units = [f"[V/({u})]" if "/" in u else f"[V/{u}]" for u in _units(result.states)]
+    width = [max(12, len(n) + 1, len(u) + 1) for n, u in zip(gain_names, gain_units, strict=True)]
+    fixed = ("speed", "damping", "in_region", "abscissa", "certificate")
+    units = ("[m/s]", "[N m s/rad]", "", "[1/s]", "")
+    fw = (7, 12, 10, 10, 14)
+    print(
+        "".join(f"{h:>{w}}" for h, w in zip(fixed, fw, strict=True))
+        + "".join(f"{h:>{w}}" for h, w in zip(gain_names, width, strict=True))
     )
-    print(f"gains: {units}")
-    head = (
-        f"{'speed':>7}  {'damping':>9}  {'in region':>9}  {'abscissa':>9}  {'certificate':>13}  K"
+    print(
+        "".join(f"{h:>{w}}" for h, w in zip(units, fw, strict=True))
+        + "".join(f"{h:>{w}}" for h, w in zip(gain_units, width, strict=True))
     )
-    print(head)
-    print(f"{'[m/s]':>7}  {'[N m s/rad]':>9}  {'':>9}  {'[1/s]':>9}  {'':>13}")
-    for row, K, cert in zip(result.summary(), result.K, certs or [None] * len(result), strict=True):
+    rows = result.summary()
+    gains = clean_gains(result.K)
+    for k, row in enumerate(rows):
         d = "-" if row["damping"] is None else f"{row['damping']:.4g}"
-        gains = "  ".join(f"{x:+.5g}" for x in clean_gains(K))
-        status = "skipped" if cert is None else cert.status
+        status = "skipped" if certs is None else certs[k].status
+        cells = (
+            f"{row['speed']:.3f}",
+            d,
+            "yes" if row["in_region"] else "NO",
+            f"{row['spectral_abscissa']:.4g}",
+            status,
+        )
         print(
-            f"{row['speed']:7.3f}  {d:>9}  {('yes' if row['in_region'] else 'NO'):>9}  "
-            f"{row['spectral_abscissa']:9.4g}  {status:>13}  {gains}"
+            "".join(f"{c:>{w}}" for c, w in zip(cells, fw, strict=True))
+            + "".join(f"{x:>+{w}.5g}" for x, w in zip(gains[k], width, strict=True))
         )
     if certs is not None:
-        for row, cert in zip(result.summary(), certs, strict=True):
+        for row, cert in zip(rows, certs, strict=True):
             if cert.status != "certified":
-                print(f"  {row['speed']:g} m/s: {cert.status}: {cert.message}")
+                print(f"note: {row['speed']:g} m/s: {cert.status}: {cert.message}")
     return 0
 
 
