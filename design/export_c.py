@@ -241,7 +241,7 @@ def _check_region(region: object) -> PoleRegion | None:
     if region is None or isinstance(region, PoleRegion):
         return region
     if isinstance(region, str):
-        return parse_region(region)
+        return parse_region(region, base=DEFAULT_REGION)
     raise ParameterError(
         f"region = {region!r} is not allowed; allowed: a PoleRegion or "
         "'decay=S,damping=Z,frequency=W'"
@@ -686,8 +686,9 @@ def export_c(
         ``feel-lqr``; :func:`rwsteer.design.back_emf_damping` when omitted. Not used by
         the other methods (giving it raises).
     region
-        Pole region of ``optimal-damping`` (a :class:`PoleRegion` or
-        ``"decay=S,damping=Z,frequency=W"``); :data:`DEFAULT_REGION` when omitted. Only
+        Pole region of ``optimal-damping``: a :class:`PoleRegion`, or the text form
+        ``"decay=S,damping=Z,frequency=W"`` whose keys override :data:`DEFAULT_REGION`
+        (the others keep its values); :data:`DEFAULT_REGION` when omitted. Only
         for ``optimal-damping`` (giving it otherwise raises).
     real
         ``"double"`` or ``"float"``: the C type of every argument and table.

@@ -193,10 +193,12 @@ N m s/rad at 2 m/s to 14 N m s/rad at 40 m/s."""
 _REGION_KEYS = ("decay", "damping", "frequency")
 
 
-def parse_region(text: str) -> PoleRegion:
+def parse_region(text: str, *, base: PoleRegion | None = None) -> PoleRegion:
     """Parse ``decay=S,damping=Z,frequency=W`` (any subset, any order) into a region.
 
-    ``frequency=inf`` (or omitting it) switches the frequency limit off.
+    The keys given override those of ``base``; the others keep ``base``'s values
+    (``PoleRegion()``, i.e. plain stability, when ``base`` is omitted; the command line
+    passes :data:`DEFAULT_REGION`). ``frequency=inf`` switches the frequency limit off.
 
     Raises
     ------
@@ -221,4 +223,6 @@ def parse_region(text: str) -> PoleRegion:
             values[key] = float(val)
         except ValueError:
             raise ParameterError(f"region {key} = {val.strip()!r} is not a number") from None
-    return PoleRegion(**values)
+    start = PoleRegion() if base is None else base
+    merged = {k: values.get(k, getattr(start, k)) for k in _REGION_KEYS}
+    return PoleRegion(**merged)

@@ -77,7 +77,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rwsteer`` console script; returns the exit status."""
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        words = sys.argv[1:] if argv is None else list(argv)
+        if not words:
+            parser.print_help(sys.stderr)
+            print("rwsteer: error: a command is required", file=sys.stderr)
+            return 2
+        args = parser.parse_args(words)
         status: int = args._run(args)
         return status
     except KeyboardInterrupt:

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     import numpy as np
@@ -48,7 +49,19 @@ class CliError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are :class:`CliError` (one line, status 2)."""
+    """An argument parser whose errors are :class:`CliError` (one line, status 2).
+
+    Options are never abbreviated (``--speed`` is not read as ``--speeds``), and any
+    word that starts like a negative number (``-5:5:1``, ``-1e-3``) is a value, so that
+    the command can say what is wrong with it instead of argparse's "expected one
+    argument".
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+        # argparse's own pattern only knows -5 and -.5; no option of ours looks like a number
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
     def error(self, message: str) -> NoReturn:
         raise CliError(f"{self.prog}: {message}")
@@ -111,6 +124,7 @@ def parse_set(items: Sequence[str]) -> dict[str, float]:
 
     out: dict[str, float] = {}
     names = Parameters.symbols()
+    seen: dict[str, str] = {}
     for item in items:
         key, sep, value = item.partition("=")
         key = key.strip()
@@ -120,6 +134,9 @@ def parse_set(items: Sequence[str]) -> dict[str, float]:
             raise CliError(
                 f"--set {item!r}: unknown parameter {key!r}; allowed: {', '.join(names)}"
             )
+        if key in seen:
+            raise CliError(f"--set {item!r}: {key} is already set by --set {seen[key]!r}")
+        seen[key] = item
         try:
             out[key] = float(value)
         except ValueError:
@@ -218,12 +235,18 @@ def speeds_from_args(args: argparse.Namespace) -> np.ndarray:
 
 
 def region_from_args(text: str | None, *, option: str = "--region") -> PoleRegion:
-    """The region of ``--region`` (the default region when not given)."""
+    """The region of ``--region``: the keys given override :data:`DEFAULT_REGION`, the
+    others keep its values; the default region when the option is not given."""
     from rwsteer.design import DEFAULT_REGION, parse_region
 
     if text is None:
         return DEFAULT_REGION
+    if not text.strip(" ,"):
+        raise CliError(
+            f"{option} {text!r} is empty; give KEY=VALUE items (decay, damping, frequency) "
+            "or leave the option out for the default region"
+        )
     try:
-        return parse_region(text)
+        return parse_region(text, base=DEFAULT_REGION)
     except ValueError as exc:
         raise CliError(f"{option} {text!r}: {exc}") from None

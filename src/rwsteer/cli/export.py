@@ -18,6 +18,7 @@ from ._args import (
     nonnegative_float,
     params_from_args,
     parse_speeds,
+    region_from_args,
 )
 
 NAME: Final = "export-c"
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             speeds=speeds,
             damping=args.damping,
-            region=args.region,
+            region=None if args.region is None else region_from_args(args.region),
             real=args.real,
             prefix=args.prefix,
             convention=args.convention,
