@@ -15,21 +15,13 @@ exits with status 130.
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
-from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
-from ._args import (
-    MAX_SPEEDS,
-    CliError,
-    Parser,
-    add_output_args,
-    add_speed_args,
-    add_vehicle_args,
-    params_from_args,
-    parse_set,
-    parse_speeds,
-    speeds_from_args,
-)
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from types import ModuleType
+
+    from ._args import Parser
 
 __all__ = [
     "MAX_SPEEDS",
@@ -45,6 +37,19 @@ __all__ = [
     "speeds_from_args",
 ]
 
+# Re-exported from ._args on first use: importing this package (the console script does
+# it before main() runs) imports nothing else, so an interrupt that early is rare and
+# everything after it happens inside main()'s handler.
+_FROM_ARGS = frozenset(__all__) - {"build_parser", "main"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _FROM_ARGS:
+        from . import _args
+
+        return getattr(_args, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 def _commands() -> tuple[ModuleType, ...]:
     from . import certify, design, export, linearize, reproduce, study
@@ -55,6 +60,8 @@ def _commands() -> tuple[ModuleType, ...]:
 def build_parser() -> Parser:
     """The argument parser of the ``rwsteer`` command (all subcommands)."""
     from rwsteer import __version__
+
+    from ._args import Parser
 
     parser = Parser(
         prog="rwsteer",
@@ -86,16 +93,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         status: int = args._run(args)
         return status
     except KeyboardInterrupt:
-        print("rwsteer: interrupted; no partial output files were left", file=sys.stderr)
+        import signal
+
+        # a second Ctrl-C must not interrupt the message (restored: tests call main())
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            print("rwsteer: interrupted; no partial output files were left", file=sys.stderr)
+        finally:
+            signal.signal(signal.SIGINT, previous)
         return 130
-    except (CliError, OSError) as exc:
+    except OSError as exc:
         # OSError: the output folder (OutputExistsError, NotADirectoryError, permissions)
         print(f"rwsteer: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except ValueError as exc:
+    except Exception as exc:
         from rwsteer.models.parameters import ParameterError
 
-        if not isinstance(exc, ParameterError):
+        from ._args import CliError
+
+        if not isinstance(exc, CliError | ParameterError):
             raise
         print(f"rwsteer: error: {_one_line(exc)}", file=sys.stderr)
         return 2
