@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from rwsteer._io import OutputExistsError
-from rwsteer.cli import main
+from rwsteer.cli import main, reproduce
 from rwsteer.models import ParameterError, Parameters, linearize_sweep
 from rwsteer.models.stability import onset_speed
-from rwsteer.studies import fig2, reproduce
+from rwsteer.studies import fig2
 from rwsteer.studies.fig2 import PANELS, Fig2Result, fig2_study
 
 from .reference import reference_matrices
