@@ -14,7 +14,11 @@ column's own dynamics are part of the system) while one parameter changes:
 
 :func:`fig2_study` computes every panel with batched :func:`linearize_sweep` calls and
 checks each statement numerically (:class:`Claim`); nothing in the claims table is
-hard-coded. :meth:`Fig2Result.write` saves ``fig2a.png/.svg/.csv`` ... ``fig2e.*``,
+hard-coded. The result has the API shared by the reproduction studies
+(:class:`~rwsteer.studies.claims.StudyResult`: ``claims()``, ``summary()``,
+``claims_table()``, ``passed``, ``write(out_dir, *, force=False)``) and
+:meth:`Fig2Result.to_json`, the document of ``fig2.json``.
+:meth:`Fig2Result.write` saves ``fig2a.png/.svg/.csv`` ... ``fig2e.*``,
 ``fig2d_onset.csv``, ``fig2d_min_damping.csv``, ``fig2.json``, ``fig2.md`` (claims,
 notes and parameters), ``claims.csv`` and ``claims.md`` atomically. The command
 ``rwsteer reproduce fig2`` runs it.
@@ -61,7 +65,7 @@ from ..models.stability import (
     track_poles,
 )
 from ..models.symbolic import check_convention
-from .claims import Claim, format_claims, write_claims
+from .claims import Claim, claim_rows, format_claims, write_claims
 from .plotting import mark_imaginary_axis
 
 if TYPE_CHECKING:
@@ -225,6 +229,9 @@ class DampingOnset:
 class Fig2Result:
     """Everything :func:`fig2_study` computed.
 
+    The claims table is :meth:`claims` (kept in the private field ``_claims``); the
+    shared result API is :class:`~rwsteer.studies.claims.StudyResult`.
+
     Attributes
     ----------
     params : Parameters
@@ -248,8 +255,6 @@ class Fig2Result:
     trail_threshold : float or None
         Trail [m] below which the hand-wheel mode of ``fws-column`` is real at
         ``panel_speed``.
-    claims : tuple of Claim
-        The claims table.
     notes : tuple of str
         Computed findings beyond the claims.
     """
@@ -265,13 +270,35 @@ class Fig2Result:
     cr_threshold_fixed: float | None
     cr_closed_form: float | None
     trail_threshold: float | None
-    claims: tuple[Claim, ...]
+    _claims: tuple[Claim, ...]
     notes: tuple[str, ...] = field(default=())
+
+    # ------------------------------------------------------------ claims
+    def claims(self) -> tuple[Claim, ...]:
+        """The paper's §2 statements checked on this machine, in table order."""
+        return self._claims
+
+    @property
+    def passed(self) -> bool:
+        """Whether every claim passes."""
+        return all(c.passed for c in self._claims)
 
     # ------------------------------------------------------------ presentation
     def claims_table(self) -> str:
         """The claims as an aligned plain-text table (:func:`format_claims`)."""
-        return format_claims(self.claims)
+        return format_claims(self._claims)
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per claim (the study's main table), JSON-ready.
+
+        Returns
+        -------
+        list of dict
+            Keys ``id``, ``statement``, ``evidence``, ``criterion``, ``passed`` and
+            ``verdict`` (:func:`~rwsteer.studies.claims.claim_rows`). The computed
+            numbers (onsets, thresholds, damping tables) are in :meth:`to_json`.
+        """
+        return claim_rows(self._claims)
 
     def summary_markdown(self) -> str:
         """The claims table, the notes and the parameters as Markdown (``fig2.md``)."""
@@ -291,7 +318,7 @@ class Fig2Result:
         out += [
             f"| {esc(c.id)} | {esc(c.statement)} | {esc(c.evidence)} | {esc(c.criterion)} "
             f"| {c.verdict} |"
-            for c in self.claims
+            for c in self._claims
         ]
         if self.notes:
             out += ["", "## Notes", ""] + [f"- {n}" for n in self.notes]
@@ -299,8 +326,16 @@ class Fig2Result:
         out += [f"| {k} | {v:.6g} |" for k, v in self.params.as_dict().items()]
         return "\n".join(out) + "\n"
 
-    def summary(self) -> dict[str, Any]:
-        """JSON-ready summary of the numbers (``None`` where undefined)."""
+    def to_json(self) -> dict[str, Any]:
+        """Every number of the study as one JSON-ready document (``fig2.json``).
+
+        Returns
+        -------
+        dict
+            ``panel_speed``, ``convention``, ``onset``, ``damping_onsets``,
+            ``minimum_damping``, the ``C_R`` and trail thresholds, ``claims``, ``notes``
+            and ``parameters``; ``None`` where a number is undefined.
+        """
         return {
             "panel_speed": self.panel_speed,
             "convention": self.convention,
@@ -322,7 +357,7 @@ class Fig2Result:
                     "criterion": c.criterion,
                     "verdict": c.verdict,
                 }
-                for c in self.claims
+                for c in self._claims
             ],
             "notes": list(self.notes),
             "parameters": self.params.as_dict(),
@@ -370,7 +405,7 @@ class Fig2Result:
         ax_min.grid(True, alpha=0.3)
 
     # ------------------------------------------------------------ files
-    def write(self, out_dir: str | Path, force: bool = False) -> list[Path]:
+    def write(self, out_dir: str | Path, *, force: bool = False) -> list[Path]:
         """Write every panel (PNG, SVG, CSV), the tables and the claims.
 
         Parameters
@@ -425,9 +460,9 @@ class Fig2Result:
                 [[_num(v), "" if d is None else _num(d)] for v, d in self.minimum_damping],
             )
         )
-        written += write_claims(out, self.claims)
+        written += write_claims(out, self._claims)
         written.append(write_text(out / "fig2.md", self.summary_markdown()))
-        written.append(write_json(out / "fig2.json", self.summary()))
+        written.append(write_json(out / "fig2.json", self.to_json()))
         return written
 
 
@@ -1086,6 +1121,6 @@ def fig2_study(
         cr_threshold_fixed=cr_fixed,
         cr_closed_form=cr_closed,
         trail_threshold=trail,
-        claims=tuple(out.claims),
+        _claims=tuple(out.claims),
         notes=tuple(out.notes),
     )

@@ -4,6 +4,9 @@ At each requested speed the synthetic viscous friction ``d`` of the emulation la
 swept over a range; the closed-loop poles of the steer-by-wire plant are drawn
 coloured by ``d``, with the pole region and the optimal damping ``d*`` (smallest
 ``d`` that puts every pole in the region) marked.
+
+:class:`Fig4Result` has the API shared by the reproduction studies
+(:class:`~rwsteer.studies.claims.StudyResult`).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from ..design.damping import (
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.linear import sorted_poles
 from ..models.parameters import Parameters, validate_speeds
-from .claims import Claim, write_claims
+from .claims import Claim, format_claims, write_claims
 
 __all__ = ["DEFAULT_FIG4_REGION", "Fig4Result", "fig4_study"]
 
@@ -64,8 +67,8 @@ class Fig4Result:
     optimal: DampingSchedule
     region: PoleRegion
 
-    def claims(self) -> list[Claim]:
-        """The paper's §3 statements checked on this machine."""
+    def claims(self) -> tuple[Claim, ...]:
+        """The paper's §3 statements checked on this machine (4a–4c, and 4d with 2+ speeds)."""
         v = self.speeds
         txt = ", ".join(
             f"{s:g} m/s: {a:+.3g}" for s, a in zip(v, self.abscissa_undamped, strict=True)
@@ -115,7 +118,50 @@ class Fig4Result:
                     grows,
                 )
             )
-        return claims
+        return tuple(claims)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every claim passes."""
+        return all(c.passed for c in self.claims())
+
+    def claims_table(self) -> str:
+        """The claims as an aligned plain-text table (:func:`format_claims`)."""
+        return format_claims(self.claims())
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per speed (the numbers of ``fig4_optimal.csv``), JSON-ready.
+
+        Returns
+        -------
+        list of dict
+            ``speed`` [m/s]; ``abscissa_undamped`` [1/s] (spectral abscissa at
+            ``d = 0``); ``d_stable`` [N m s/rad] and ``stable_feasible`` (smallest
+            stabilising damping and whether one exists); ``d_optimal`` [N m s/rad],
+            ``region_feasible`` and ``region_margin`` [1/s] (optimal damping for
+            :attr:`region`, or the best-margin damping when the region is infeasible).
+        """
+        return [
+            {
+                "speed": float(v),
+                "abscissa_undamped": float(a),
+                "d_stable": float(ds),
+                "stable_feasible": bool(fs),
+                "d_optimal": float(do),
+                "region_feasible": bool(fo),
+                "region_margin": float(m),
+            }
+            for v, a, ds, fs, do, fo, m in zip(
+                self.speeds,
+                self.abscissa_undamped,
+                self.stability.damping,
+                self.stability.feasible,
+                self.optimal.damping,
+                self.optimal.feasible,
+                self.optimal.margin,
+                strict=True,
+            )
+        ]
 
     def plot(self, k: int) -> Any:
         """Pole map at ``speeds[k]``: full view and a zoom on the slow poles."""
@@ -157,7 +203,25 @@ class Fig4Result:
         return fig
 
     def write(self, out_dir: str | Path, *, force: bool = False) -> list[Path]:
-        """Write ``fig4_<v>.png/.svg/.csv``, ``fig4_optimal.csv`` and the claims."""
+        """Write ``fig4_v<v>.png/.svg/.csv``, ``fig4_optimal.csv`` and the claims.
+
+        Parameters
+        ----------
+        out_dir
+            Output folder; created if missing.
+        force
+            Write into a non-empty folder (files of the same name are replaced).
+
+        Returns
+        -------
+        list of Path
+            The written files.
+
+        Raises
+        ------
+        OutputExistsError
+            ``out_dir`` is not empty and ``force`` is false.
+        """
         out = prepare_output_dir(out_dir, force=force)
         written: list[Path] = []
         for k, v in enumerate(self.speeds):

@@ -5,6 +5,9 @@ damping) is driven by a 1 N m step of the driver's torque ``τ_D``. Sideslip, ya
 rate, hand-wheel angle, motor voltage and current are compared between the reduced
 plant (inductance neglected, ``sbw``) and the full plant (``sbw-full``) under the same
 gain; their agreement justifies designing on the reduced model.
+
+:class:`Fig5Result` has the API shared by the reproduction studies
+(:class:`~rwsteer.studies.claims.StudyResult`).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from ..design.emulation import emulation_gains
 from ..design.regions import PoleRegion
 from ..models.linear import linearize_sweep
 from ..models.parameters import ParameterError, Parameters, validate_speeds
-from .claims import Claim, write_claims
+from .claims import Claim, format_claims, write_claims
 from .fig4 import DEFAULT_FIG4_REGION
 from .response import SIGNAL_ROWS, closed_loop, signal_rows, step_response
 
@@ -105,8 +108,8 @@ class Fig5Result:
         diff = np.max(np.abs(self.full - self.reduced), axis=1)
         return np.asarray(diff / np.where(peak > 0, peak, 1.0), dtype=float)
 
-    def claims(self) -> list[Claim]:
-        """Agreement of the reduced and the full model (dropping the inductance)."""
+    def claims(self) -> tuple[Claim, ...]:
+        """Agreement of the reduced and the full model (dropping the inductance), per speed."""
         rel = self.relative_difference()
         claims = []
         for k, v in enumerate(self.speeds):
@@ -122,7 +125,39 @@ class Fig5Result:
                     bool(np.all(rel[k, :MOTION_SIGNALS] < AGREEMENT_TOL)),
                 )
             )
-        return claims
+        return tuple(claims)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every claim passes."""
+        return all(c.passed for c in self.claims())
+
+    def claims_table(self) -> str:
+        """The claims as an aligned plain-text table (:func:`format_claims`)."""
+        return format_claims(self.claims())
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per speed: the damping and the reduced/full differences, JSON-ready.
+
+        Returns
+        -------
+        list of dict
+            ``speed`` [m/s]; ``damping`` [N m s/rad]; ``rel_diff_<name>`` for each
+            signal of :data:`SIGNALS` (``beta``, ``r``, ``theta``, ``u``, ``i``): the
+            largest ``|full − reduced|`` over time relative to the reduced model's peak
+            (:meth:`relative_difference`); ``motion_agrees``: whether β, r and θ are
+            below :data:`AGREEMENT_TOL` (the criterion of the claims).
+        """
+        rel = self.relative_difference()
+        rows: list[dict[str, Any]] = []
+        for k, v in enumerate(self.speeds):
+            row: dict[str, Any] = {"speed": float(v), "damping": float(self.damping[k])}
+            row |= {
+                f"rel_diff_{name}": float(r) for (name, _), r in zip(SIGNALS, rel[k], strict=True)
+            }
+            row["motion_agrees"] = bool(np.all(rel[k, :MOTION_SIGNALS] < AGREEMENT_TOL))
+            rows.append(row)
+        return rows
 
     def plot(self, k: int) -> Any:
         """Five panels (β, r, θ, u, i) at ``speeds[k]``, reduced vs full model."""
@@ -145,7 +180,25 @@ class Fig5Result:
         return fig
 
     def write(self, out_dir: str | Path, *, force: bool = False) -> list[Path]:
-        """Write ``fig5_v<v>.png/.svg/.csv`` and the claims into ``out_dir``."""
+        """Write ``fig5_v<v>.png/.svg/.csv`` and the claims into ``out_dir``.
+
+        Parameters
+        ----------
+        out_dir
+            Output folder; created if missing.
+        force
+            Write into a non-empty folder (files of the same name are replaced).
+
+        Returns
+        -------
+        list of Path
+            The written files.
+
+        Raises
+        ------
+        OutputExistsError
+            ``out_dir`` is not empty and ``force`` is false.
+        """
         out = prepare_output_dir(out_dir, force=force)
         written: list[Path] = []
         header = ["t_s"] + [f"{n}_reduced" for n, _ in SIGNALS] + [f"{n}_full" for n, _ in SIGNALS]

@@ -25,6 +25,10 @@ steering angle) the steady state where the error first reaches 5 % and 10 % and 
 its lateral acceleration [g] and axle slip angles [deg]. The claims table compares these
 with the paper's 0.4 g and 5°; a FAIL is a finding about the paper's statement on this
 machine, not an error of the code.
+
+:class:`ValidityResult` has the API shared by the reproduction studies
+(:class:`~rwsteer.studies.claims.StudyResult`); :meth:`ValidityResult.summary_text` is
+the plain-text report of ``summary.txt``.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ from ..models.nonlinear import (
     steady_state_sweep,
     tyre_force,
 )
-from .claims import Claim, write_claims
+from .claims import Claim, format_claims, write_claims
 
 __all__ = [
     "CLAIM_AY_G",
@@ -327,8 +331,13 @@ class ValidityResult:
         return best
 
     # ------------------------------------------------------------ claims
-    def claims(self) -> list[Claim]:
-        """The paper's validity statement checked on this machine (see module docstring)."""
+    def claims(self) -> tuple[Claim, ...]:
+        """The paper's validity statement checked on this machine (see module docstring).
+
+        Three claims per tolerance and error measure: the largest error inside the
+        claimed region (``.region``), and the lateral acceleration (``.ay``) and the slip
+        (``.slip``) where the error first reaches the tolerance.
+        """
         out: list[Claim] = []
         g_lim, s_lim = self.claim_ay_g, self.claim_slip_deg
         region = f"a_y < {g_lim:g} g and slip < {s_lim:g} deg"
@@ -399,7 +408,16 @@ class ValidityResult:
                         slip_ok,
                     )
                 )
-        return out
+        return tuple(out)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every claim passes."""
+        return all(c.passed for c in self.claims())
+
+    def claims_table(self) -> str:
+        """The claims as an aligned plain-text table (:func:`format_claims`)."""
+        return format_claims(self.claims())
 
     def tyre_error_at(self, slip_deg: float) -> tuple[float, float]:
         """Linear-tyre force error ``|C α − F| / |F|`` of (front, rear) at a slip [deg]."""
@@ -408,8 +426,40 @@ class ValidityResult:
         fR = float(tyre_force(self.params, a, "rear"))
         return abs(self.params.C_F * a - fF) / abs(fF), abs(self.params.C_R * a - fR) / abs(fR)
 
-    def summary(self) -> str:
-        """Plain-text summary: thresholds per case and the tyre-only errors."""
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per threshold case (the numbers of ``thresholds.csv``), JSON-ready.
+
+        Returns
+        -------
+        list of dict
+            One row per :class:`Threshold` in :attr:`thresholds` order: ``axle``,
+            ``speed`` [m/s], ``metric``, ``tolerance`` (relative, 0.05 for 5 %),
+            ``reached`` (bool), and where the error first reaches the tolerance
+            ``delta_deg``, ``a_y_g`` [g], ``alpha_F_deg``, ``alpha_R_deg`` and
+            ``slip_deg`` [deg] (``None`` when it is not reached within the sweep).
+        """
+
+        def num(x: float) -> float | None:
+            return x if math.isfinite(x) else None
+
+        return [
+            {
+                "axle": t.axle,
+                "speed": t.speed,
+                "metric": t.metric,
+                "tolerance": t.tolerance,
+                "reached": t.reached,
+                "delta_deg": num(t.delta_deg),
+                "a_y_g": num(t.a_y_g),
+                "alpha_F_deg": num(t.alpha_F_deg),
+                "alpha_R_deg": num(t.alpha_R_deg),
+                "slip_deg": num(t.slip_deg),
+            }
+            for t in self.thresholds
+        ]
+
+    def summary_text(self) -> str:
+        """Plain-text summary (``summary.txt``): thresholds per case and the tyre-only errors."""
         lines = [
             "First crossing of the linear model's error (nonlinear steady state there):",
             f"{'axle':6} {'v [m/s]':>7} {'metric':>10} {'tol':>5} {'delta [deg]':>11} "
@@ -466,12 +516,24 @@ class ValidityResult:
                     )
         return rows
 
-    def write(self, out_dir: str | Path, force: bool = False) -> list[Path]:
+    def write(self, out_dir: str | Path, *, force: bool = False) -> list[Path]:
         """Write the figures (PNG, SVG), CSV tables, parameters and the claims.
 
         Files: ``validity.png/.svg`` (steady states and errors), ``tyre.png/.svg`` (tyre
         curves), ``steady_states.csv``, ``thresholds.csv``, ``parameters.json``,
         ``summary.txt``, ``claims.csv``, ``claims.md``.
+
+        Parameters
+        ----------
+        out_dir
+            Output folder; created if missing.
+        force
+            Write into a non-empty folder (files of the same name are replaced).
+
+        Returns
+        -------
+        list of Path
+            The written files.
 
         Raises
         ------
@@ -510,7 +572,7 @@ class ValidityResult:
                     "claim": {"a_y_g": self.claim_ay_g, "slip_deg": self.claim_slip_deg},
                 },
             ),
-            write_text(out / "summary.txt", self.summary() + "\n"),
+            write_text(out / "summary.txt", self.summary_text() + "\n"),
         ]
         written += save_figure(self.plot(), out / "validity")
         written += save_figure(self.plot_tyres(), out / "tyre")

@@ -120,29 +120,49 @@ def test_damping_tables(result: Fig2Result) -> None:
 
 # ----------------------------------------------------------------- claims
 def test_claims_table(result: Fig2Result) -> None:
-    ids = [c.id for c in result.claims]
+    ids = [c.id for c in result.claims()]
     assert len(ids) == len(set(ids))
     for needed in ("2a.onset", "2a.kind", "2b.free", "2b.fixed", "2b.zeta", "2c.real"):
         assert needed in ids
     for needed in ("2d.onset", "2d.min", "2e.real", "2.2.fixed"):
         assert needed in ids
-    assert all(c.verdict in ("PASS", "FAIL") for c in result.claims)
+    assert all(c.verdict in ("PASS", "FAIL") for c in result.claims())
     table = result.claims_table().splitlines()
-    assert len(table) == len(result.claims) + 2
+    assert len(table) == len(result.claims()) + 2
     # Aligned: the verdict column starts at the same offset on every row.
     offset = table[0].index("verdict")
     assert all(line[offset : offset + 4] in ("PASS", "FAIL") for line in table[2:])
     # The evidence names numbers: every claim's evidence holds at least one digit.
-    assert all(any(ch.isdigit() for ch in c.evidence) for c in result.claims)
+    assert all(any(ch.isdigit() for ch in c.evidence) for c in result.claims())
 
 
 def test_claims_follow_the_parameters() -> None:
     # A much stiffer trail/column raises ω_s; the onset moves and the claim text follows.
     res = fig2_study(REF.replace(i_ST=200.0))
     onset = onset_speed("fws-column", REF.replace(i_ST=200.0), speeds=fig2.ONSET_SEARCH)
-    claim = next(c for c in res.claims if c.id == "2a.onset")
+    claim = next(c for c in res.claims() if c.id == "2a.onset")
     expected = "stable on" if onset is None else f"{onset.speed:.4f} m/s"
     assert expected in claim.evidence
+
+
+def test_summary_is_one_row_per_claim(result: Fig2Result) -> None:
+    rows = result.summary()
+    assert [r["id"] for r in rows] == [c.id for c in result.claims()]
+    for row, c in zip(rows, result.claims(), strict=True):
+        assert row == {
+            "id": c.id,
+            "statement": c.statement,
+            "evidence": c.evidence,
+            "criterion": c.criterion,
+            "passed": c.passed,
+            "verdict": c.verdict,
+        }
+    assert result.passed == all(c.passed for c in result.claims())
+    # The numbers that summary() used to return are in to_json(), the fig2.json document.
+    doc = result.to_json()
+    assert doc["panel_speed"] == result.panel_speed
+    assert doc["cr_threshold_free"] == result.cr_threshold_free
+    assert [c["id"] for c in doc["claims"]] == [c.id for c in result.claims()]
 
 
 # ----------------------------------------------------------------- files
@@ -169,13 +189,14 @@ def test_written_files(written: Path, result: Fig2Result) -> None:
         assert rows and all(len(r) == len(header) for r in rows)
     header, rows = read_csv(written / "claims.csv")
     assert header == ["id", "statement", "evidence", "criterion", "verdict"]
-    assert [r[0] for r in rows] == [c.id for c in result.claims]
-    assert [r[4] for r in rows] == [c.verdict for c in result.claims]
+    assert [r[0] for r in rows] == [c.id for c in result.claims()]
+    assert [r[4] for r in rows] == [c.verdict for c in result.claims()]
     for md_name in ("claims.md", "fig2.md"):
         md = (written / md_name).read_text(encoding="utf-8")
-        assert all(f"| {c.id} |" in md for c in result.claims)
+        assert all(f"| {c.id} |" in md for c in result.claims())
     summary = json.loads((written / "fig2.json").read_text(encoding="utf-8"))
     assert summary["parameters"] == REF.as_dict()
+    assert summary == json.loads(json.dumps(result.to_json()))  # fig2.json is to_json()
     assert not list(written.glob(".*.partial"))
 
 

@@ -207,6 +207,20 @@ def test_fig4_claims(fig4: Fig4Result) -> None:
     assert DEFAULT_REGION.describe() in by_id["4c"].statement
 
 
+def test_fig4_summary_rows(fig4: Fig4Result, fig4_dir: Path) -> None:
+    rows = fig4.summary()
+    assert [r["speed"] for r in rows] == fig4.speeds.tolist()
+    _, csv_rows = read_csv(fig4_dir / "fig4_optimal.csv")
+    for k, (row, line) in enumerate(zip(rows, csv_rows, strict=True)):
+        assert row["abscissa_undamped"] == fig4.abscissa_undamped[k]
+        assert row["d_stable"] == pytest.approx(float(line[1]), rel=1e-11)  # 12 digits
+        assert row["stable_feasible"] is (line[2] == "True")
+        assert row["d_optimal"] == pytest.approx(float(line[3]), rel=1e-11)
+        assert row["region_feasible"] is (line[4] == "True")
+        assert row["region_margin"] == pytest.approx(float(line[5]), rel=1e-5)  # 6 digits
+    assert fig4.passed
+
+
 def test_fig4_single_speed_has_no_speed_claim() -> None:
     res = fig4_study(REF, [15.0], PoleRegion(decay=0.1), n_damping=11)
     assert [c.id for c in res.claims()] == ["4a", "4b", "4c"]
@@ -373,6 +387,17 @@ def test_fig5_reduced_and_full_agree_as_claimed(fig5: Fig5Result) -> None:
             assert f"{name} {rel[k, j]:.2e}" in c.evidence
 
 
+def test_fig5_summary_rows(fig5: Fig5Result) -> None:
+    rel = fig5.relative_difference()
+    rows = fig5.summary()
+    assert len(rows) == fig5.speeds.size
+    for k, row in enumerate(rows):
+        assert row["speed"] == fig5.speeds[k] and row["damping"] == fig5.damping[k]
+        assert [row[f"rel_diff_{name}"] for name, _ in SIGNALS] == rel[k].tolist()
+        assert row["motion_agrees"] is fig5.claims()[k].passed
+    assert fig5.passed
+
+
 def test_fig5_given_damping_and_failed_agreement() -> None:
     # A scalar damping is used at every speed. With a hand-wheel torque step of the
     # *unstable* undamped loop the two models drift apart: the claim must fail then.
@@ -386,6 +411,7 @@ def test_fig5_given_damping_and_failed_agreement() -> None:
     assert np.all(rel[0, :MOTION_SIGNALS] > 10 * AGREEMENT_TOL)
     claim = res.claims()[0]
     assert not claim.passed and claim.verdict == "FAIL"
+    assert not res.passed and res.summary()[0]["motion_agrees"] is False
     res2 = fig5_study(REF, [10.0, 20.0], damping=2.0, n_steps=4000)
     assert res2.damping.tolist() == [2.0, 2.0]
 

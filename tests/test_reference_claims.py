@@ -13,9 +13,17 @@ negative, so an odd number (1 or 3) of them are real and positive. The same elim
 for the front-steered column gives ``det A = + b t C_F C_R / (i_S i_ST J_S I_z) > 0``: a
 real pole can never cross the origin there, so its free-control instability is always
 oscillatory.
+
+The last section checks that the four reproduction studies report their claims through
+one API, :class:`rwsteer.studies.claims.StudyResult`.
 """
 
 from __future__ import annotations
+
+import inspect
+import json
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +31,17 @@ from hypothesis import given, settings
 
 from rwsteer.models import Parameters, linearize_sweep
 from rwsteer.models.stability import is_real_pole, onset_speed
+from rwsteer.studies import (
+    Fig2Result,
+    Fig4Result,
+    Fig5Result,
+    ValidityResult,
+    fig2_study,
+    fig4_study,
+    fig5_study,
+    validity_study,
+)
+from rwsteer.studies.claims import Claim, StudyResult, format_claims
 
 from .reference import reference_matrices
 from .strategies import physical_parameters, speeds
@@ -117,3 +136,60 @@ def test_free_front_steered_instability_is_never_a_real_pole(p: Parameters) -> N
     res = onset_speed("fws-column", p, speeds=np.linspace(0.5, 60.0, 240))
     if res is not None and not res.at_range_start:
         assert res.kind == "oscillatory"
+
+
+# ----------------------------------------------------------------- one result API
+# Small runs of each study: the API, not the numbers, is under test here.
+STUDIES: dict[str, tuple[type, Callable[[], object]]] = {
+    "fig2": (Fig2Result, lambda: fig2_study(REF, speeds=np.linspace(5.0, 30.0, 6))),
+    "fig4": (Fig4Result, lambda: fig4_study(REF, [10.0, 20.0], n_damping=5)),
+    "fig5": (Fig5Result, lambda: fig5_study(REF, [10.0], damping=1.0, t_final=1.0)),
+    "validity": (ValidityResult, lambda: validity_study(REF, [11.0], steps=5)),
+}
+PROTOCOL_METHODS = ("claims", "summary", "claims_table", "write")
+
+
+@pytest.fixture(scope="module", params=sorted(STUDIES))
+def study_result(request: pytest.FixtureRequest) -> object:
+    cls, run = STUDIES[request.param]
+    result = run()
+    assert type(result) is cls
+    return result
+
+
+def test_results_satisfy_the_protocol(study_result: object) -> None:
+    assert isinstance(study_result, StudyResult)
+    cls = type(study_result)
+    # Same signatures as the protocol (names, kinds, defaults, annotations), so
+    # ``force`` is keyword-only everywhere.
+    for name in PROTOCOL_METHODS:
+        assert inspect.signature(getattr(cls, name)) == inspect.signature(
+            getattr(StudyResult, name)
+        ), name
+    write = inspect.signature(cls.write).parameters["force"]
+    assert write.kind is inspect.Parameter.KEYWORD_ONLY and write.default is False
+    assert isinstance(inspect.getattr_static(cls, "passed"), property)
+
+
+def test_result_members_agree(study_result: object) -> None:
+    assert isinstance(study_result, StudyResult)
+    claims = study_result.claims()
+    assert isinstance(claims, tuple) and claims
+    assert all(isinstance(c, Claim) for c in claims)
+    assert study_result.claims() == claims  # a method with a stable answer
+    assert study_result.claims_table() == format_claims(claims)
+    assert study_result.passed is all(c.passed for c in claims)
+    rows = study_result.summary()
+    assert isinstance(rows, list) and rows
+    for row in rows:
+        assert all(isinstance(k, str) for k in row)
+        assert all(v is None or type(v) in (str, int, float, bool) for v in row.values()), row
+    assert json.loads(json.dumps(rows, allow_nan=False)) == rows
+
+
+def test_write_takes_force_by_keyword_only(study_result: object, tmp_path: Path) -> None:
+    assert isinstance(study_result, StudyResult)
+    out = tmp_path / "out"
+    with pytest.raises(TypeError):
+        study_result.write(out, True)  # type: ignore[call-arg]
+    assert not out.exists()  # refused before anything was created

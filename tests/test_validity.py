@@ -128,6 +128,26 @@ def test_files_exist_and_parse(written: Path) -> None:
     assert md.startswith("| id | statement |")
 
 
+def test_summary_rows_are_the_thresholds(written: Path, study: ValidityResult) -> None:
+    _, th = _rows(written / "thresholds.csv")
+    rows = study.summary()
+    assert len(rows) == len(th) == len(study.thresholds)
+    json.dumps(rows, allow_nan=False)  # not reached: None, never NaN
+    for row, line, t in zip(rows, th, study.thresholds, strict=True):
+        assert (row["axle"], row["metric"], row["reached"]) == (t.axle, t.metric, t.reached)
+        assert row["speed"] == float(line["speed_mps"])
+        assert 100 * row["tolerance"] == pytest.approx(float(line["tolerance_pct"]), rel=1e-12)
+        for key in ("delta_deg", "a_y_g", "alpha_F_deg", "alpha_R_deg", "slip_deg"):
+            if t.reached:
+                assert row[key] == pytest.approx(float(line[key]), rel=RTOL_CSV)
+            else:
+                assert row[key] is None and line[key] == "nan"
+    # The plain-text report that summary() used to return is summary_text().
+    text = (written / "summary.txt").read_text(encoding="utf-8")
+    assert text == study.summary_text() + "\n"
+    assert text.startswith("First crossing of the linear model's error")
+
+
 def test_figures_mark_the_claim_lines(written: Path) -> None:
     svg = (written / "validity.svg").read_text(encoding="utf-8")
     for text in ("paper: 0.4 g", "paper: 5°", "[g]", "[deg]", "[%]"):
@@ -277,6 +297,9 @@ def test_cli_writes_and_refuses_non_empty_folder(
     assert "V1.ay.ay" in printed
     assert "claims PASS" in printed
     assert (out / "claims.csv").is_file()
+    # Status 0 although claims FAIL on the reference machine: a FAIL is a finding.
+    _, claims = _rows(out / "claims.csv")
+    assert any(r["verdict"] == "FAIL" for r in claims)
     # A second run into the now non-empty folder is refused with status 2, one line.
     before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     assert main(argv) == 2

@@ -52,9 +52,10 @@ def _fig2(args: argparse.Namespace) -> int:
     print(result.claims_table())
     for note in result.notes:
         print(f"note: {note}")
-    n_fail = sum(not c.passed for c in result.claims)
+    claims = result.claims()
+    n_fail = sum(not c.passed for c in claims)
     print(
-        f"{len(result.claims) - n_fail} of {len(result.claims)} claims PASS; "
+        f"{len(claims) - n_fail} of {len(claims)} claims PASS; "
         f"wrote {len(written)} files to {args.out}"
     )
     return 0
@@ -82,13 +83,12 @@ def _fig4_arguments(p: argparse.ArgumentParser) -> None:
 def _fig4(args: argparse.Namespace) -> int:
     from rwsteer.design import parse_region
     from rwsteer.studies import fig4_study
-    from rwsteer.studies.claims import format_claims
 
     params = params_from_args(args)
     region = parse_region(args.region) if args.region else None
     result = fig4_study(params, args.speed or [10.0, 20.0], region, full=args.full)
     files = result.write(args.out, force=args.force)
-    print(format_claims(result.claims()))
+    print(result.claims_table())
     print(f"wrote {len(files)} files to {args.out}")
     return 0
 
@@ -110,13 +110,12 @@ def _fig5_arguments(p: argparse.ArgumentParser) -> None:
 def _fig5(args: argparse.Namespace) -> int:
     from rwsteer.design import parse_region
     from rwsteer.studies import fig5_study
-    from rwsteer.studies.claims import format_claims
 
     params = params_from_args(args)
     region = parse_region(args.region) if args.region else None
     result = fig5_study(params, args.speed or [10.0, 20.0], damping=args.damping, region=region)
     files = result.write(args.out, force=args.force)
-    print(format_claims(result.claims()))
+    print(result.claims_table())
     print(f"wrote {len(files)} files to {args.out}")
     return 0
 
@@ -147,7 +146,6 @@ def _validity(args: argparse.Namespace) -> int:
     from rwsteer._io import prepare_output_dir
     from rwsteer.models import validate_speeds
     from rwsteer.studies import validity_study
-    from rwsteer.studies.claims import format_claims
     from rwsteer.studies.validity import DEFAULT_SPEEDS, check_sweep_options
 
     params = params_from_args(args)
@@ -155,11 +153,11 @@ def _validity(args: argparse.Namespace) -> int:
     check_sweep_options(args.max_steer, args.steps)
     prepare_output_dir(args.out, force=args.force)  # refuse before computing
     result = validity_study(params, speeds, max_steer_deg=args.max_steer, steps=args.steps)
-    written = result.write(args.out, force=True)
+    written = result.write(args.out, force=args.force)
     claims = result.claims()
-    print(format_claims(claims))
+    print(result.claims_table())
     print()
-    print(result.summary())
+    print(result.summary_text())
     n_fail = sum(not c.passed for c in claims)
     print(
         f"{len(claims) - n_fail} of {len(claims)} claims PASS; "
