@@ -251,6 +251,19 @@ def test_cli_writes_and_exits_zero_even_with_failed_claims(
     stamp = (out / "claims.csv").stat().st_mtime_ns
     assert main(["reproduce", "fig2", "--out", str(out), "--force"]) == 0
     assert (out / "claims.csv").stat().st_mtime_ns >= stamp
+    capsys.readouterr()
+    # --check: the same run and files, but status 1 and one stderr line naming the
+    # failed claims.
+    assert main(["reproduce", "fig2", "--out", str(out), "--force", "--check"]) == 1
+    captured = capsys.readouterr()
+    _, rows = read_csv(out / "claims.csv")
+    failed = [r[0] for r in rows if r[4] == "FAIL"]
+    assert "2a.onset" in failed
+    err_lines = captured.err.strip().splitlines()
+    assert err_lines == [
+        f"rwsteer: check failed: {len(failed)} of {len(rows)} claims FAIL: " + ", ".join(failed)
+    ]
+    assert f"{len(rows) - len(failed)} of {len(rows)} claims PASS; wrote" in captured.out
 
 
 @pytest.mark.parametrize(

@@ -505,6 +505,12 @@ def test_cli_fig4(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "fig4", "--out", str(out), "--force", "--speed", "12"]) == 0
     assert "wrote 6 files" in capsys.readouterr().out
     assert (out / "fig4_v12.svg").is_file()
+    # Every claim passes on the reference machine, so --check keeps status 0.
+    assert (
+        main(["reproduce", "fig4", "--out", str(out), "--force", "--speed", "12", "--check"]) == 0
+    )
+    captured = capsys.readouterr()
+    assert "3 of 3 claims PASS; wrote 6 files" in captured.out and captured.err == ""
 
 
 def test_cli_fig4_speed_and_region(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

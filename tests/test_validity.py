@@ -311,6 +311,24 @@ def test_cli_writes_and_refuses_non_empty_folder(
     capsys.readouterr()
 
 
+def test_cli_check_exits_1_when_a_claim_fails(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "validity"
+    argv = ["reproduce", "validity", "--out", str(out), "--speed", "11", "--steps", "21"]
+    assert main([*argv, "--check"]) == 1
+    captured = capsys.readouterr()
+    # The files are written and the table printed as without --check ...
+    _, rows = _rows(out / "claims.csv")
+    failed = [r["id"] for r in rows if r["verdict"] == "FAIL"]
+    assert failed and [r["id"] for r in rows] == CLAIM_IDS
+    assert f"{len(rows) - len(failed)} of {len(rows)} claims PASS; wrote" in captured.out
+    assert "First crossing of the linear model's error" in captured.out  # summary_text()
+    # ... and one line on stderr names the failed claims.
+    err = captured.err.strip().splitlines()
+    assert err == [f"rwsteer: check failed: {len(failed)} of 12 claims FAIL: " + ", ".join(failed)]
+
+
 @pytest.mark.parametrize(
     ("extra", "match"),
     [

@@ -2,15 +2,22 @@
 
 Targets: ``fig2`` (free-control pole maps), ``fig4`` (emulation-loop poles with
 increasing damping), ``fig5`` (torque step, reduced vs full haptic model) and
-``validity`` (where the linear single-track model stops being valid). Each prints its
-claims table and writes its files; a FAILed claim is a finding, not an error (exit 0).
+``validity`` (where the linear single-track model stops being valid). Each refuses a
+non-empty output folder before computing (unless ``--force``), writes its files, prints
+its claims table and ends with ``N of M claims PASS; wrote K files to OUT``.
+
+A FAILed claim is a finding about the paper's statement on this machine, not an error:
+the exit status is 0. With ``--check`` the status is 1 when any claim fails (the files
+are still written, and one line on standard error names the failed claims), so a
+script or CI job can require that a machine reproduces the paper.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
-from typing import Final
+import sys
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Final, TypeVar
 
 from ._args import (
     add_convention_arg,
@@ -20,8 +27,61 @@ from ._args import (
     params_from_args,
 )
 
+if TYPE_CHECKING:  # the studies are imported lazily, when a target runs
+    from rwsteer.studies.claims import StudyResult
+
+    R = TypeVar("R", bound=StudyResult)
+
 NAME: Final = "reproduce"
 HELP: Final = "reproduce the paper's figures and claims"
+
+CHECK_FAILED: Final = 1
+"""Exit status of ``--check`` when a claim fails."""
+
+
+def _reproduce(
+    args: argparse.Namespace,
+    compute: Callable[[], R],
+    details: Callable[[R], Sequence[str]] = lambda _: (),
+) -> int:
+    """Run one target: refuse, compute, write, print; the exit status.
+
+    Parameters
+    ----------
+    args
+        Parsed arguments with ``out``, ``force`` and ``check``.
+    compute
+        Runs the study (called after the output folder was accepted).
+    details
+        Lines printed between the claims table and the closing count line.
+
+    Returns
+    -------
+    int
+        0, or :data:`CHECK_FAILED` with ``--check`` when a claim fails.
+    """
+    from rwsteer._io import prepare_output_dir
+
+    prepare_output_dir(args.out, force=args.force)  # refuse before computing
+    result = compute()
+    written = result.write(args.out, force=args.force)
+    print(result.claims_table())
+    for line in details(result):
+        print(line)
+    claims = result.claims()
+    failed = [c.id for c in claims if not c.passed]
+    print(
+        f"{len(claims) - len(failed)} of {len(claims)} claims PASS; "
+        f"wrote {len(written)} files to {args.out}"
+    )
+    if args.check and failed:
+        print(
+            f"rwsteer: check failed: {len(failed)} of {len(claims)} claims FAIL: "
+            + ", ".join(failed),
+            file=sys.stderr,
+        )
+        return CHECK_FAILED
+    return 0
 
 
 def _fig2_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,25 +100,20 @@ def _fig2_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _fig2(args: argparse.Namespace) -> int:
-    from rwsteer._io import prepare_output_dir
     from rwsteer.models import validate_speed
-    from rwsteer.studies import fig2_study
+    from rwsteer.studies import Fig2Result, fig2_study
 
     params = params_from_args(args)
     validate_speed(args.speed, name="--speed")
-    prepare_output_dir(args.out, force=args.force)  # refuse before computing
-    result = fig2_study(params, panel_speed=args.speed, convention=args.convention)
-    written = result.write(args.out, force=args.force)
-    print(result.claims_table())
-    for note in result.notes:
-        print(f"note: {note}")
-    claims = result.claims()
-    n_fail = sum(not c.passed for c in claims)
-    print(
-        f"{len(claims) - n_fail} of {len(claims)} claims PASS; "
-        f"wrote {len(written)} files to {args.out}"
+
+    def notes(result: Fig2Result) -> list[str]:
+        return [f"note: {note}" for note in result.notes]
+
+    return _reproduce(
+        args,
+        lambda: fig2_study(params, panel_speed=args.speed, convention=args.convention),
+        notes,
     )
-    return 0
 
 
 def _speeds_arg(p: argparse.ArgumentParser, default: str) -> None:
@@ -82,15 +137,13 @@ def _fig4_arguments(p: argparse.ArgumentParser) -> None:
 
 def _fig4(args: argparse.Namespace) -> int:
     from rwsteer.design import parse_region
+    from rwsteer.models import validate_speeds
     from rwsteer.studies import fig4_study
 
     params = params_from_args(args)
     region = parse_region(args.region) if args.region else None
-    result = fig4_study(params, args.speed or [10.0, 20.0], region, full=args.full)
-    files = result.write(args.out, force=args.force)
-    print(result.claims_table())
-    print(f"wrote {len(files)} files to {args.out}")
-    return 0
+    speeds = validate_speeds(args.speed or [10.0, 20.0])
+    return _reproduce(args, lambda: fig4_study(params, speeds, region, full=args.full))
 
 
 def _fig5_arguments(p: argparse.ArgumentParser) -> None:
@@ -109,15 +162,13 @@ def _fig5_arguments(p: argparse.ArgumentParser) -> None:
 
 def _fig5(args: argparse.Namespace) -> int:
     from rwsteer.design import parse_region
+    from rwsteer.models import validate_speeds
     from rwsteer.studies import fig5_study
 
     params = params_from_args(args)
     region = parse_region(args.region) if args.region else None
-    result = fig5_study(params, args.speed or [10.0, 20.0], damping=args.damping, region=region)
-    files = result.write(args.out, force=args.force)
-    print(result.claims_table())
-    print(f"wrote {len(files)} files to {args.out}")
-    return 0
+    speeds = validate_speeds(args.speed or [10.0, 20.0])
+    return _reproduce(args, lambda: fig5_study(params, speeds, damping=args.damping, region=region))
 
 
 def _validity_arguments(p: argparse.ArgumentParser) -> None:
@@ -143,27 +194,22 @@ def _validity_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _validity(args: argparse.Namespace) -> int:
-    from rwsteer._io import prepare_output_dir
     from rwsteer.models import validate_speeds
-    from rwsteer.studies import validity_study
+    from rwsteer.studies import ValidityResult, validity_study
     from rwsteer.studies.validity import DEFAULT_SPEEDS, check_sweep_options
 
     params = params_from_args(args)
     speeds = validate_speeds(args.speed if args.speed else DEFAULT_SPEEDS)
     check_sweep_options(args.max_steer, args.steps)
-    prepare_output_dir(args.out, force=args.force)  # refuse before computing
-    result = validity_study(params, speeds, max_steer_deg=args.max_steer, steps=args.steps)
-    written = result.write(args.out, force=args.force)
-    claims = result.claims()
-    print(result.claims_table())
-    print()
-    print(result.summary_text())
-    n_fail = sum(not c.passed for c in claims)
-    print(
-        f"{len(claims) - n_fail} of {len(claims)} claims PASS; "
-        f"wrote {len(written)} files to {args.out}"
+
+    def text(result: ValidityResult) -> list[str]:
+        return ["", result.summary_text()]
+
+    return _reproduce(
+        args,
+        lambda: validity_study(params, speeds, max_steer_deg=args.max_steer, steps=args.steps),
+        text,
     )
-    return 0
 
 
 Target = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
@@ -195,6 +241,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     for name, (description, add, run_target) in TARGETS.items():
         tp = targets.add_parser(name, help=description, description=description)
         add(tp)
+        tp.add_argument(
+            "--check",
+            action="store_true",
+            help="exit with status 1 when any claim FAILs (default: a FAIL is a finding, status 0)",
+        )
         tp.set_defaults(_target_run=run_target)
 
 
