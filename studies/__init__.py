@@ -7,12 +7,15 @@ The public API is flat::
     result.summary()                  # one row per design
     html = result.to_html()           # self-contained report
 
-Each study is a documented function returning a result object with ``summary()`` and
-``write(out, *, force)``; the command-line front ends live in :mod:`rwsteer.cli`.
+Each study is a documented function returning a result object with ``summary()`` (JSON-ready
+rows) and ``write(out, *, force=False)``; the reproductions of the paper also satisfy
+:class:`StudyResult` (``claims()``, ``passed``, ``claims_table()``). The command-line front
+ends live in :mod:`rwsteer.cli`.
 """
 
 from __future__ import annotations
 
+from .claims import Claim, StudyResult
 from .fig2 import Fig2Result, fig2_study
 from .fig4 import Fig4Result, fig4_study
 from .fig5 import Fig5Result, fig5_study
@@ -32,11 +35,13 @@ __all__ = [
     "DEFAULT_SPEEDS",
     "DESIGNS",
     "DESIGN_LABELS",
+    "Claim",
     "METRICS",
     "DesignSweep",
     "Fig2Result",
     "Fig4Result",
     "Fig5Result",
+    "StudyResult",
     "SweepResult",
     "ValidityResult",
     "fig2_study",

@@ -18,7 +18,7 @@ import pytest
 
 import rwsteer
 
-SKIP = {"rwsteer.__main__"}
+SKIP = {"rwsteer.__main__", "rwsteer.cli.__main__"}  # importing them runs the CLI
 """Modules not imported here: ``__main__`` runs the command line when imported."""
 
 
