@@ -34,6 +34,7 @@ nav:
       - rwsteer.design: api/design.md
       - rwsteer.studies: api/studies.md
       - rwsteer.testing: api/testing.md
+      - rwsteer.errors: api/errors.md
   - Changelog: changelog.md
 
 validation:

@@ -69,6 +69,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import RiccatiError
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError, Parameters
 from ..models.symbolic import check_convention
@@ -116,16 +117,6 @@ _R_COND_MAX: Final = 1e12
 """Largest accepted condition number of ``R`` (beyond it ``R⁻¹`` is not meaningful)."""
 
 _MAX_NEWTON_STEPS: Final = 5
-
-
-class RiccatiError(ParameterError):
-    """No acceptable stabilising Riccati solution for the given plant and weights.
-
-    Raised when the pair ``(A, B)`` is not stabilisable, ``(Q − N R⁻¹ Nᵀ, A − B R⁻¹ Nᵀ)``
-    has an unobservable mode on the imaginary axis, the computed solution fails the
-    residual check or the closed loop is not stable. A :class:`ParameterError` (and so a
-    :class:`ValueError`), so the command line reports it as one line.
-    """
 
 
 # --------------------------------------------------------------------- validation

@@ -54,6 +54,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import SteadyStateError
 from .linear import LinearModel, linearize
 from .parameters import GRAVITY, ParameterError, Parameters, validate_speed
 from .symbolic import SymbolicSystem, parameter_symbols
@@ -97,15 +98,6 @@ _RESIDUAL_TOL: Final = 1e-10
 """Largest admissible scaled steady-state residual (dimensionless, see ``_scaled_f``)."""
 
 _HALF_PI: Final = 0.5 * math.pi
-
-
-class SteadyStateError(ParameterError):
-    """No steady state exists (or none was found) for the requested input.
-
-    A :class:`~rwsteer.models.ParameterError` (hence a :class:`ValueError`): the requested
-    steering angle or lateral acceleration lies beyond what the saturating tyres allow
-    on the steady-state branch connected to straight running.
-    """
 
 
 # ---------------------------------------------------------------- tyre

@@ -20,6 +20,8 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ParameterError
+
 __all__ = [
     "BUILTIN_VEHICLES",
     "DEFAULT_VEHICLE",
@@ -39,13 +41,6 @@ GRAVITY: Final = 9.80665
 
 DEFAULT_VEHICLE: Final = "forage-harvester"
 """Name of the built-in reference machine used wherever no vehicle is given."""
-
-
-class ParameterError(ValueError):
-    """A parameter, speed or vehicle file is not physically admissible.
-
-    A subclass of :class:`ValueError`, so ``except ValueError`` catches it too.
-    """
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,8 +1,9 @@
 """Check that the built API reference documents every public name.
 
 After ``mkdocs build`` (``make docs``), every name in ``__all__`` of
-``rwsteer.models``, ``rwsteer.design``, ``rwsteer.studies`` and ``rwsteer.testing`` must
-have a heading (an HTML ``id``) on its page ``build/site/api/<module>.html``: either
+``rwsteer.models``, ``rwsteer.design``, ``rwsteer.studies``, ``rwsteer.testing`` and
+``rwsteer.errors`` must have a heading (an HTML ``id``) on its page
+``build/site/api/<module>.html``: either
 ``rwsteer.<module>.<name>`` or, for a name documented from the submodule that defines
 it, ``rwsteer.<module>.<submodule>.<name>``. Exit status 1 lists what is missing.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SITE = ROOT / "build" / "site" / "api"
-MODULES = ("models", "design", "studies", "testing")
+MODULES = ("models", "design", "studies", "testing", "errors")
 
 
 def missing_names(site: Path = SITE) -> list[str]:

@@ -20,6 +20,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from .errors import OutputExistsError
+
 __all__ = [
     "OutputExistsError",
     "atomic_open",
@@ -35,10 +37,6 @@ __all__ = [
 ]
 
 PARTIAL_SUFFIX = ".partial"
-
-
-class OutputExistsError(FileExistsError):
-    """The output folder already holds results and ``force`` was not given."""
 
 
 def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
