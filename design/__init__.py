@@ -33,16 +33,15 @@ from .export_c import (
 from .lqr import (
     FEEL_Q_SCALE,
     BrysonMaxima,
-    LqrBatchInfo,
-    RiccatiError,
     bryson_weights,
     feel_lqr_design,
     feel_lqr_weights,
-    lqr,
-    lqr_batch,
     lqr_design,
 )
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
+
+# After .lqr: the function lqr (not the submodule of the same name) is rwsteer.design.lqr.
+from .riccati import LqrBatchInfo, RiccatiError, lqr, lqr_batch
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",

@@ -11,6 +11,7 @@ import pytest
 
 import rwsteer._io
 import rwsteer.design
+import rwsteer.design.riccati
 import rwsteer.errors
 import rwsteer.models
 import rwsteer.models.nonlinear
@@ -24,6 +25,7 @@ def test_re_exports_are_the_same_class_objects() -> None:
     assert rwsteer.models.SteadyStateError is SteadyStateError
     assert rwsteer.models.nonlinear.SteadyStateError is SteadyStateError
     assert rwsteer.design.RiccatiError is RiccatiError
+    assert rwsteer.design.riccati.RiccatiError is RiccatiError
     assert rwsteer._io.OutputExistsError is OutputExistsError
 
 

@@ -35,15 +35,12 @@ from rwsteer.design import PoleRegion, emulation_gains
 from rwsteer.design.lqr import (
     FEEL_Q_SCALE,
     BrysonMaxima,
-    LqrBatchInfo,
-    RiccatiError,
     bryson_weights,
     feel_lqr_design,
     feel_lqr_weights,
-    lqr,
-    lqr_batch,
     lqr_design,
 )
+from rwsteer.design.riccati import LqrBatchInfo, RiccatiError, lqr, lqr_batch
 from rwsteer.models import ParameterError, Parameters, linearize_sweep
 
 from .reference import reference_matrices

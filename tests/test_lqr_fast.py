@@ -43,6 +43,12 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from rwsteer.design.lqr import (
+    bryson_weights,
+    feel_lqr_design,
+    feel_lqr_weights,
+    lqr_design,
+)
+from rwsteer.design.riccati import (
     _SPECTRAL_RTOL,
     LqrBatchInfo,
     _lqr_batch_impl,
@@ -50,11 +56,7 @@ from rwsteer.design.lqr import (
     _residual,
     _single_input_solution,
     _validate,
-    bryson_weights,
-    feel_lqr_design,
-    feel_lqr_weights,
     lqr_batch,
-    lqr_design,
 )
 from rwsteer.models import ParameterError, Parameters, linearize_sweep
 
