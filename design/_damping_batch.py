@@ -16,7 +16,8 @@ Hessenberg form of ``(A₀, u)`` (``M = u vᵀ``) and La Budde's recursion, with
 eigenvalues and without the cancelling difference of two characteristic polynomials;
 the ``s^{n−1}`` coefficient of ``q`` is the exact ``−tr M`` (zero when the voltage
 does not act on the hand-wheel velocity directly, as in ``sbw-full``), so that a
-degree drop is exact rather than round-off (see :func:`affine_charpoly_batch`).
+degree drop is exact rather than round-off (see
+:func:`rwsteer.design._linalg.affine_charpoly`, which the per-point solver uses too).
 
 A pole ``s`` of the family lies on a boundary curve only where ``d = −p₀(s)/q(s)`` is
 real, i.e. where ``F = Im(p₀(s) conj q(s))`` vanishes. On each curve this is a real
@@ -63,19 +64,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._damping_common import IMAG_TOL, ROOT_TOL, SAFETY, refine_best_margin
+from ._linalg import affine_charpoly
 from .regions import PoleRegion
 
-__all__ = ["BatchSolution", "affine_charpoly_batch", "solve_damping_batch"]
+__all__ = ["BatchSolution", "solve_damping_batch"]
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.intp]
 
-# The same tolerances as the per-point reference (rwsteer.design.damping), see there.
-_IMAG_TOL = 1e-3  # relative imaginary part accepted for a real candidate d
-_ROOT_TOL = 1e-3  # |Im t| (or ||z| - 1|) accepted for a real (unit-circle) root
-_SAFETY = 1e-9  # relative step into the feasible set from an exact boundary value
 # Leading coefficients (of a polynomial whose relevant roots lie in the unit disc)
 # below this fraction of the row's largest coefficient are treated as zero: dropping
 # them changes the polynomial on the unit disc by less than ~500 ulp of its scale.
@@ -118,109 +117,6 @@ class BatchSolution:
 
 
 # --------------------------------------------------------------------- polynomials
-def _balance(A: FloatArray, sweeps: int = 3) -> FloatArray:
-    """Diagonal similarity ``D`` (powers of two, exact) balancing rows of ``A``, ``(N, n)``.
-
-    ``D⁻¹ A D`` has comparable off-diagonal row and column 1-norms, as LAPACK's
-    balancing, but with all indices updated together (a few vectorised sweeps).
-    Characteristic polynomials are invariant; Hessenberg reduction then works on a
-    matrix whose norm is not dominated by a badly scaled state.
-    """
-    N, n, _ = A.shape
-    off = ~np.eye(n, dtype=bool)
-    log_d = np.zeros((N, n))
-    B = np.abs(A) * off
-    for _ in range(sweeps):
-        col = B.sum(axis=1)
-        row = B.sum(axis=2)
-        ok = (col > 0.0) & (row > 0.0)
-        with np.errstate(divide="ignore"):
-            e = np.where(
-                ok, np.round(0.5 * np.log2(np.where(ok, row, 1.0) / np.where(ok, col, 1.0))), 0.0
-            )
-        f = np.exp2(e)
-        B = B * f[:, None, :] / f[:, :, None]
-        log_d += e
-    return np.exp2(log_d)
-
-
-def _householder(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Unit ``w`` and ``α`` with ``(I − 2wwᵀ) x = α e₁`` per row of ``x`` ``(N, m)``."""
-    nx = np.sqrt(np.sum(x * x, axis=1))
-    alpha = np.where(x[:, 0] >= 0.0, -nx, nx)
-    w = x.copy()
-    w[:, 0] -= alpha
-    nw = np.sqrt(np.sum(w * w, axis=1))
-    w /= np.where(nw > 0.0, nw, 1.0)[:, None]  # x = 0: w = 0, the identity
-    return w, alpha
-
-
-def affine_charpoly_batch(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``p₀, q`` with ``det(sI − A₀ − dM) = p₀(s) + d q(s)``, for stacked matrices.
-
-    With ``M = u vᵀ``, ``q(s) = −vᵀ adj(sI − A₀) u``. After an exact power-of-two
-    balancing, an orthogonal ``Q`` with ``Qᵀu = α e₁`` and ``H = QᵀA₀Q`` upper
-    Hessenberg (Householder, the controller-Hessenberg form of ``(A₀, u)``) gives both
-    polynomials from the trailing characteristic polynomials ``χ_k`` of ``H``
-    (La Budde's recursion): ``p₀ = χ₁`` and, because the first column of
-    ``adj(sI − H)`` is ``x_k = (Π_{i<k} h_{i+1,i}) χ_{k+1}``,
-    ``q = −α Σ_k (Qᵀv)_k x_k``. No eigenvalues and no difference of two
-    characteristic polynomials (which cancels badly for ``q``). The ``s^{n−1}``
-    coefficient of ``q`` is set to the exact ``−tr M``.
-
-    Parameters
-    ----------
-    A0, M
-        Shapes ``(N, n, n)``; every ``M[k]`` of rank at most one.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``p0`` of shape ``(N, n + 1)`` (monic) and ``q`` of shape ``(N, n)``, ascending.
-    """
-    N, n, _ = A0.shape
-    rows = np.arange(N)
-    # rank-one factors M = u vᵀ from the largest column (exact for a single column)
-    j = np.argmax(np.sum(M * M, axis=1), axis=1)
-    u = M[rows, :, j]
-    i = np.argmax(np.abs(u), axis=1)
-    piv = u[rows, i]
-    v = M[rows, i, :] / np.where(piv != 0.0, piv, 1.0)[:, None]
-    dsc = _balance(A0)
-    H = A0 * dsc[:, None, :] / dsc[:, :, None]
-    u = u / dsc
-    v = v * dsc
-    # Reflections applied with elementwise products and small-axis sums (not matmul,
-    # whose BLAS path may depend on the batch): each row's result is independent of
-    # the other rows.
-    w, alpha = _householder(u)
-    for k in range(max(n - 1, 1)):
-        if k > 0:
-            w, _ = _householder(H[:, k:, k - 1])
-        wc = w[:, :, None]
-        H[:, k:, :] -= 2.0 * wc * np.sum(wc * H[:, k:, :], axis=1, keepdims=True)
-        wr = w[:, None, :]
-        H[:, :, k:] -= 2.0 * np.sum(H[:, :, k:] * wr, axis=2, keepdims=True) * wr
-        v[:, k:] -= 2.0 * w * np.sum(w * v[:, k:], axis=1, keepdims=True)
-    sub = np.diagonal(H, offset=-1, axis1=1, axis2=2)  # h_{k+1,k}, (N, n-1)
-    # chi[k]: ascending coefficients of det(sI − H[k:, k:]), chi[n] = 1
-    chi = np.zeros((n + 1, N, n + 1))
-    chi[n, :, 0] = 1.0
-    for k in range(n - 1, -1, -1):
-        c = np.zeros((N, n + 1))
-        c[:, 1:] = chi[k + 1, :, :-1]
-        c -= H[:, k, k, None] * chi[k + 1]
-        prod = np.ones(N)
-        for m in range(k + 1, n):
-            prod = prod * sub[:, m - 1]
-            c -= (H[:, k, m] * prod)[:, None] * chi[m + 1]
-        chi[k] = c
-    beta = np.concatenate([np.ones((N, 1)), np.cumprod(sub, axis=1)], axis=1)  # (N, n)
-    q = -alpha[:, None] * np.sum((v * beta).T[:, :, None] * chi[1:, :, :n], axis=0)
-    q[:, -1] = -np.trace(M, axis1=1, axis2=2)
-    return np.ascontiguousarray(chi[0]), q
-
-
 def _horner(c: FloatArray, s: ComplexArray) -> ComplexArray:
     """Evaluate row ``k`` of ``c`` (ascending, ``(N, m + 1)``) at every ``s[k, :]``."""
     y = np.broadcast_to(c[:, -1:], s.shape).astype(complex)
@@ -326,7 +222,7 @@ def _decay_line_points(
     W = _batched_roots(G * g2[:, None] ** np.arange(G.shape[1]))
     with np.errstate(invalid="ignore"):
         om = np.sqrt(W * g2[:, None])  # principal root: Re ≥ 0, the ω ≥ 0 branch
-        real = np.abs(om.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(om))
+        real = np.abs(om.imag) <= ROOT_TOL * np.maximum(1.0, np.abs(om))
     return np.where(real, -sigma + 1j * om.real, np.nan)
 
 
@@ -343,7 +239,7 @@ def _damping_ray_points(
     H = F[:, 1:]  # F[:, 0] = p_0 q_0 sin 0 = 0: divide out the root ρ = 0 (s = 0)
     R = _batched_roots(H * gamma[:, None] ** np.arange(H.shape[1])) * gamma[:, None]
     with np.errstate(invalid="ignore"):
-        real = (np.abs(R.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(R))) & (R.real >= 0.0)
+        real = (np.abs(R.imag) <= ROOT_TOL * np.maximum(1.0, np.abs(R))) & (R.real >= 0.0)
     e = complex(math.cos(psi), math.sin(psi))
     return np.where(real, R.real * e, np.nan)
 
@@ -379,7 +275,7 @@ def _frequency_circle_points(p0: FloatArray, q: FloatArray, omega: float) -> Com
     with np.errstate(invalid="ignore"):
         z = x + np.sqrt(x * x - 1.0)  # z + 1/z = 2x; the other root is 1/z
         rad = np.abs(z)
-        on = (np.abs(rad - 1.0) <= _ROOT_TOL) | (np.abs(1.0 / rad - 1.0) <= _ROOT_TOL)
+        on = (np.abs(rad - 1.0) <= ROOT_TOL) | (np.abs(1.0 / rad - 1.0) <= ROOT_TOL)
         s = omega * z / rad
     return np.where(on, s, np.nan)
 
@@ -390,7 +286,7 @@ def _candidates(
     """Every real ``d = −p₀(s)/q(s)`` in ``(lo, hi)`` at a region-boundary point, NaN-padded.
 
     Points of the boundary curves that lie clearly outside the region's closure (by
-    more than ``_ROOT_TOL max(1, |s|)``: e.g. the part of the decay line outside the
+    more than ``ROOT_TOL max(1, |s|)``: e.g. the part of the decay line outside the
     damping sector, or ``s = 0`` with a decay limit) are dropped: a pole crossing a
     curve there is outside the region on both sides, so membership cannot change and
     the per-point method would only merge the two neighbouring segments again.
@@ -412,9 +308,9 @@ def _candidates(
     Qs = _horner(q[row], s[:, None])[:, 0]
     ok = Qs != 0.0
     d = -Ps / np.where(ok, Qs, 1.0)
-    ok &= np.abs(d.imag) <= _IMAG_TOL * np.maximum(1.0, np.abs(d.real))
+    ok &= np.abs(d.imag) <= IMAG_TOL * np.maximum(1.0, np.abs(d.real))
     ok &= (d.real > lo) & (d.real < hi)
-    ok[ok] = region.distances(s[ok]) >= -_ROOT_TOL * np.maximum(1.0, np.abs(s[ok]))
+    ok[ok] = region.distances(s[ok]) >= -ROOT_TOL * np.maximum(1.0, np.abs(s[ok]))
     out[row[ok], col[ok]] = d.real[ok]
     return out
 
@@ -453,8 +349,8 @@ def _check_lower_ends(
     try of the per-point ``_polish_lower_end`` (same arithmetic, same order).
     """
     scale = np.maximum(1.0, np.abs(a[step]))
-    d_in = a[step] + _SAFETY * scale
-    d_out = a[step] - 1e3 * _SAFETY * scale
+    d_in = a[step] + SAFETY * scale
+    d_out = a[step] - 1e3 * SAFETY * scale
     ev = _eig_at(
         A0,
         M,
@@ -497,9 +393,7 @@ def _refine_margin(
     margins: FloatArray,
 ) -> float:
     """Best margin of one row: the per-point refinement (local search + breakaways)."""
-    from .damping import _refine_best_margin
-
-    return _refine_best_margin(A0, M, region, float(grid[0]), hi, grid, margins)
+    return refine_best_margin(A0, M, region, float(grid[0]), hi, grid, margins)
 
 
 # --------------------------------------------------------------------------- solver
@@ -566,7 +460,7 @@ def solve_damping_batch(
         )
 
     # ---- candidates and the midpoint grid
-    p0, q = affine_charpoly_batch(A0, M)
+    p0, q = affine_charpoly(A0, M)
     gamma = _pole_bound(A0, M, hi)
     cands = _candidates(p0, q, region, gamma, lo, hi)
     grid = np.sort(

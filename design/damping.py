@@ -15,6 +15,11 @@ polynomial root finding — no bisection. Between consecutive candidates members
 is constant and is decided by one eigenvalue evaluation at the midpoint. This gives
 every feasible interval of ``d`` in the search range (the feasible set need not be
 an interval: extra damping can destabilise at high speed).
+
+``p₀`` and ``q`` come from the controller-Hessenberg reduction of
+:func:`rwsteer.design._linalg.affine_charpoly` (no eigenvalues, no difference of two
+characteristic polynomials), the same coefficients as the batched solver of
+:mod:`rwsteer.design._damping_batch` uses.
 """
 
 from __future__ import annotations
@@ -26,11 +31,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize_scalar
 
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ._damping_batch import solve_damping_batch
+from ._damping_common import (
+    ROOT_TOL,
+    SAFETY,
+    candidates_on_curve,
+    refine_best_margin,
+    trim_leading,
+)
+from ._damping_common import charpoly_pair as _affine_charpoly
 from .emulation import emulation_gains
 from .regions import PoleRegion
 
@@ -54,14 +66,6 @@ Twenty N m s/rad is about nine times the back-EMF damping of the reference motor
 felt at the hand wheel; beyond it the hand wheel feels locked.
 """
 
-# Candidates are deliberately generous: a spurious candidate only splits an interval
-# (membership is decided by eigenvalues at the midpoints and equal neighbours merge),
-# while a missed one would hide a boundary. Root finding on the composed polynomials
-# can lose up to ~1e-4 relative accuracy at multiple roots, hence the loose limits.
-_IMAG_TOL = 1e-3  # relative imaginary part accepted for a real candidate d
-_ROOT_TOL = 1e-3  # |Im t| (or ||z| - 1|) accepted for a real (unit-circle) root
-_SAFETY = 1e-9  # relative step into the feasible set from an exact boundary value
-
 
 def _compose(coeffs: ArrayLike, a: complex, b: complex) -> NDArray[np.complex128]:
     """Coefficients (highest first) of ``p(a + b t)`` for ``p`` given by ``coeffs``."""
@@ -72,55 +76,15 @@ def _compose(coeffs: ArrayLike, a: complex, b: complex) -> NDArray[np.complex128
     return out
 
 
-def _trim_leading(c: ArrayLike, rmax: float) -> FloatArray:
-    """Coefficients (highest first) deflated of roots beyond ``rmax`` caused by round-off.
-
-    Exact zeros of the characteristic-polynomial difference ``q`` come out of floating
-    point as tiny numbers; as leading coefficients they make ``np.roots`` return
-    spurious huge roots and degrade the others (~1e-3). A leading coefficient is dropped
-    while the root-magnitude bound ``max_k |c_k / c_0|^(1/k)`` exceeds ``rmax``: roots
-    that large cannot be boundary points of interest (``rmax`` is far beyond every
-    closed-loop pole of the search range), so deflating them loses nothing. The test
-    is scale-free, unlike a threshold relative to the largest coefficient, which would
-    drop genuine leading coefficients of polynomials with widely spread roots.
-    """
-    a = np.asarray(c, dtype=float)
-    while a.size > 1:
-        if a[0] == 0.0:
-            a = a[1:]
-            continue
-        k = np.arange(1, a.size)
-        with np.errstate(divide="ignore", over="ignore"):
-            bound = float(np.max(np.abs(a[1:] / a[0]) ** (1.0 / k)))
-        if bound > rmax:
-            a = a[1:]
-        else:
-            break
-    return a
-
-
 def _real_roots(coeffs: ArrayLike, *, nonnegative: bool, rmax: float) -> FloatArray:
-    c = _trim_leading(np.real_if_close(np.asarray(coeffs)), rmax)
+    c = trim_leading(np.real_if_close(np.asarray(coeffs)), rmax)
     if c.size <= 1:
         return np.zeros(0)
     scale = np.max(np.abs(c))
     roots = np.roots(c / scale)
-    keep = np.abs(roots.imag) <= _ROOT_TOL * np.maximum(1.0, np.abs(roots))
+    keep = np.abs(roots.imag) <= ROOT_TOL * np.maximum(1.0, np.abs(roots))
     r: FloatArray = roots.real[keep]
     return r[r >= 0] if nonnegative else r
-
-
-def _candidates_on_curve(p0: FloatArray, q: FloatArray, points: ArrayLike) -> list[float]:
-    """Real ``d = −p₀(s)/q(s)`` at boundary points ``s`` (discarding complex ones)."""
-    out = []
-    for s in np.asarray(points, dtype=complex):
-        qs = complex(np.polyval(q, s))
-        if qs == 0.0:
-            continue
-        d = -complex(np.polyval(p0, s)) / qs
-        if abs(d.imag) <= _IMAG_TOL * max(1.0, abs(d.real)):
-            out.append(float(d.real))
-    return out
 
 
 def _boundary_candidates(
@@ -130,7 +94,7 @@ def _boundary_candidates(
 
     ``pole_bound`` bounds every closed-loop pole magnitude over the search range [1/s];
     polynomial roots beyond ``1e4`` times it are treated as round-off (see
-    :func:`_trim_leading`).
+    :func:`~rwsteer.design._damping_common.trim_leading`).
     """
     cands: list[float] = []
     rmax = 1e4 * (1.0 + region.decay + pole_bound)
@@ -139,7 +103,7 @@ def _boundary_candidates(
     Q = _compose(q, -region.decay, 1j)
     F = np.polymul(P, np.conj(Q)).imag
     w = _real_roots(F, nonnegative=True, rmax=rmax)
-    cands += _candidates_on_curve(p0, q, -region.decay + 1j * w)
+    cands += candidates_on_curve(p0, q, -region.decay + 1j * w)
     # damping ray s = ρ e^{jψ}, ψ = π − arccos ζ
     if region.damping > 0:
         e = complex(
@@ -149,7 +113,7 @@ def _boundary_candidates(
         Q = _compose(q, 0.0, e)
         F = np.polymul(P, np.conj(Q)).imag
         rho = _real_roots(F, nonnegative=True, rmax=rmax)
-        cands += _candidates_on_curve(p0, q, rho * e)
+        cands += candidates_on_curve(p0, q, rho * e)
     # frequency circle s = ω z, |z| = 1: P(ωz) Q(ω/z) − P(ω/z) Q(ωz) = 0, times z^n
     if math.isfinite(region.frequency):
         om = region.frequency
@@ -160,30 +124,17 @@ def _boundary_candidates(
         Pr = np.concatenate([np.zeros(n + 1 - len(Pz)), Pz])[::-1]
         Qr = np.concatenate([np.zeros(n + 1 - len(Qz)), Qz])[::-1]
         G = np.asarray(np.polyadd(np.polymul(Pz, Qr), -np.polymul(Pr, Qz)), dtype=float)
-        G = _trim_leading(G, 1e6)  # z = s / ω: only |z| close to 1 matters
+        G = trim_leading(G, 1e6)  # z = s / ω: only |z| close to 1 matters
         gmax = float(np.max(np.abs(G))) if G.size > 1 else 0.0
         if gmax > 0.0:
             z = np.roots(G / gmax)
-            on_circle = z[np.abs(np.abs(z) - 1.0) <= _ROOT_TOL]
-            cands += _candidates_on_curve(p0, q, om * on_circle / np.abs(on_circle))
+            on_circle = z[np.abs(np.abs(z) - 1.0) <= ROOT_TOL]
+            cands += candidates_on_curve(p0, q, om * on_circle / np.abs(on_circle))
         # real crossings of the circle, computed directly (exact, no root finding)
-        cands += _candidates_on_curve(p0, q, np.array([-om, om], dtype=complex))
+        cands += candidates_on_curve(p0, q, np.array([-om, om], dtype=complex))
     # real crossings of the decay line and of the origin, computed directly
-    cands += _candidates_on_curve(p0, q, np.array([-region.decay, 0.0], dtype=complex))
+    cands += candidates_on_curve(p0, q, np.array([-region.decay, 0.0], dtype=complex))
     return cands
-
-
-def _affine_charpoly(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``p₀, q`` with ``det(sI − A₀ − dM) = p₀(s) + d q(s)`` (M of rank one)."""
-    p0 = np.real(np.poly(A0))
-    nA, nM = np.linalg.norm(A0), np.linalg.norm(M)
-    c = nA / nM if nM > 0 else 1.0  # exact for any c (affine in d); c balances round-off
-    q = (np.real(np.poly(A0 + c * M)) - p0) / c
-    # known exactly: the monic s^n term does not depend on d, and the s^(n-1)
-    # coefficient of det(sI - A0 - dM) is -tr(A0) - d tr(M)
-    q[0] = 0.0
-    q[1] = -float(np.trace(M))
-    return p0, q
 
 
 def feasible_damping_intervals(
@@ -376,59 +327,10 @@ def emulation_closed_loop_family(
     return A0, M, Bu, K0, K1
 
 
-def breakaway_dampings(A0: FloatArray, M: FloatArray, lo: float, hi: float) -> list[float]:
-    """Dampings in ``[lo, hi]`` where two closed-loop poles meet (root-locus breakaways).
-
-    There ``p₀ + d q`` has a double root ``s``: ``p₀′ q − p₀ q′ = 0`` and
-    ``d = −p₀(s)/q(s)`` real. The region margin has a cusp there (two poles meeting
-    on the real axis is often the best-damped configuration), which a grid can step
-    over, so the best-margin search evaluates these points too.
-    """
-    p0, q = _affine_charpoly(np.asarray(A0, dtype=float), np.asarray(M, dtype=float))
-    W = np.asarray(
-        np.polyadd(np.polymul(np.polyder(p0), q), -np.polymul(p0, np.polyder(q))), dtype=float
-    )
-    bound = float(np.linalg.norm(A0, 2) + hi * np.linalg.norm(M, 2))
-    c = _trim_leading(W, 1e4 * (1.0 + bound))
-    if c.size <= 1:
-        return []
-    roots = np.roots(c / np.max(np.abs(c)))
-    return [d for d in _candidates_on_curve(p0, q, roots) if lo <= d <= hi]
-
-
 def _best_margin(A0: FloatArray, M: FloatArray, region: PoleRegion, lo: float, hi: float) -> float:
     grid = np.linspace(lo, hi, 201)
     margins = np.array([region.margin(np.linalg.eigvals(A0 + d * M)) for d in grid])
-    return _refine_best_margin(A0, M, region, lo, hi, grid, margins)
-
-
-def _refine_best_margin(
-    A0: FloatArray,
-    M: FloatArray,
-    region: PoleRegion,
-    lo: float,
-    hi: float,
-    grid: FloatArray,
-    margins: FloatArray,
-) -> float:
-    """Best margin from a grid: refine around the best grid point, compare breakaways."""
-    k = int(np.argmax(margins))
-    best_d, best_m = float(grid[k]), float(margins[k])
-    a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    if b > a:
-        res = minimize_scalar(
-            lambda d: -region.margin(np.linalg.eigvals(A0 + d * M)),
-            bounds=(a, b),
-            method="bounded",
-            options={"xatol": 1e-9 * max(1.0, hi)},
-        )
-        if -res.fun >= best_m:
-            best_d, best_m = float(res.x), float(-res.fun)
-    for d in breakaway_dampings(A0, M, lo, hi):
-        m = region.margin(np.linalg.eigvals(A0 + d * M))
-        if m > best_m:
-            best_d, best_m = d, m
-    return best_d
+    return refine_best_margin(A0, M, region, lo, hi, grid, margins)
 
 
 def _solve_one(
@@ -458,8 +360,8 @@ def _polish_lower_end(
         return region.contains(np.linalg.eigvals(A0 + d * M))
 
     scale = max(1.0, abs(a))
-    d = a + _SAFETY * scale
-    if inside(d) and not inside(a - 1e3 * _SAFETY * scale):
+    d = a + SAFETY * scale
+    if inside(d) and not inside(a - 1e3 * SAFETY * scale):
         return d
     outside_pt = a - 1e-3 * scale
     inside_pt = 0.5 * (a + b)

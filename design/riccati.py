@@ -68,6 +68,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError, RiccatiError
 from ..models.linear import sorted_poles
+from ._linalg import poly_from_roots
 
 __all__ = [
     "LqrBatchInfo",
@@ -343,21 +344,6 @@ def _hamiltonian_solution(
     return S, failed
 
 
-def _poly_from_roots(roots: ComplexArray) -> FloatArray:
-    """Real coefficients (highest power first, monic) of ``Π (s − roots)``, ``(M, n + 1)``.
-
-    The roots come in conjugate pairs (or are real), so the imaginary parts of the
-    product are rounding and are dropped.
-    """
-    M, n = roots.shape
-    a = np.zeros((M, n + 1), dtype=complex)
-    a[:, 0] = 1.0
-    for j in range(n):
-        a[:, 1 : j + 2] -= roots[:, j, None] * a[:, : j + 1]
-    out: FloatArray = a.real.copy()
-    return out
-
-
 def _single_input_solution(
     A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, N: FloatArray
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -368,7 +354,13 @@ def _single_input_solution(
     characteristic polynomial ``p(s) = det(sI − Ã) = sⁿ + c₁ sⁿ⁻¹ + … + cₙ`` and the
     numerator ``n(s) = adj(sI − Ã) b = Σₖ vₖ sⁿ⁻¹⁻ᵏ``. The Faddeev–LeVerrier recursion
     ``B₀ = I``, ``cₖ = −tr(Ã Bₖ₋₁)/k``, ``Bₖ = Ã Bₖ₋₁ + cₖ I`` gives both, with
-    ``vₖ = Bₖ b``. The return-difference identity of the optimal loop,
+    ``vₖ = Bₖ b``. (The Hessenberg form of :func:`rwsteer.design._linalg.adjugate_charpoly`
+    gives ``c`` and ``vₖ`` with smaller rounding errors, but it would need its own
+    controllability test: for an input that misses a mode along a coordinate axis the
+    recursion here leaves the Ackermann system (below) exactly singular, which is what
+    hands such points to the Hamiltonian path, whereas after the orthogonal reduction
+    the singularity is only at rounding level.) The return-difference identity of the
+    optimal loop,
     ``1 + n(−s)ᵀ Q̃ n(s) / (r p(s) p(−s)) = p_c(s) p_c(−s) / (p(s) p(−s))``, makes the
     closed-loop polynomial ``p_c(s) = det(sI − Ã + b K̃)`` the stable spectral factor of
     the even polynomial
@@ -449,7 +441,7 @@ def _single_input_solution(
             return np.zeros((M, n, n)), np.ones(M, dtype=bool)  # to the Hamiltonian path
         E = -np.sqrt(w)
         failed |= ~(E.real.max(axis=-1) < -1e-10 * np.abs(E).max(axis=-1))
-        alpha = _poly_from_roots(E)
+        alpha = poly_from_roots(E)[:, ::-1]  # highest power first, as c
         Kt, singular = _solve_stack(np.swapaxes(V, -1, -2), alpha[:, 1:] - c[:, 1:])
         failed |= singular
         Kt[failed] = 0.0

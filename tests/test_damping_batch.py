@@ -69,11 +69,8 @@ from rwsteer.design import (
     optimal_damping,
 )
 from rwsteer.design import damping as damping_module
-from rwsteer.design._damping_batch import (
-    _batched_roots,
-    affine_charpoly_batch,
-    solve_damping_batch,
-)
+from rwsteer.design._damping_batch import _batched_roots, solve_damping_batch
+from rwsteer.design._linalg import affine_charpoly as affine_charpoly_batch
 from rwsteer.models import Parameters
 
 from .strategies import physical_parameters
