@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ._damping_batch import solve_damping_batch
@@ -409,9 +410,7 @@ def damping_schedule(
     DampingSchedule
         ``d*(v)``, feasibility, every feasible interval, gains and poles.
     """
-    region = PoleRegion() if region is None else region
-    if not isinstance(region, PoleRegion):
-        raise ParameterError(f"region must be a PoleRegion, got {type(region).__name__}")
+    region = PoleRegion() if region is None else _validate.instance("region", region, PoleRegion)
     lo, hi = _check_range(d_range)
     v = validate_speeds(speeds)
     A0, M, _, K0, K1 = emulation_closed_loop_family(

@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..models._casadi_call import evaluate_dense
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import check_convention, parameter_symbols, rear_steer_sign
@@ -133,16 +134,6 @@ def _damping_array(damping: ArrayLike, n: int) -> FloatArray:
     return np.broadcast_to(raw.astype(float).reshape(-1), (n,)).copy()
 
 
-def _check_damping(d: FloatArray) -> None:
-    bad = ~np.isfinite(d) | (d < 0)
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise ParameterError(
-            f"damping = {float(d.ravel()[k])!r} N m s/rad is not allowed; "
-            "allowed: finite, >= 0 (synthetic viscous friction at the hand wheel)"
-        )
-
-
 def emulation_gains(
     params: Parameters,
     speeds: ArrayLike,
@@ -179,13 +170,10 @@ def emulation_gains(
     """
     v = validate_speeds(speeds)
     d = _damping_array(damping, v.shape[0])
-    _check_damping(d)
-    c = params.C_F if C_F_hat is None else C_F_hat
-    real = isinstance(c, int | float | np.integer | np.floating) and not isinstance(c, bool)
-    if not real:
-        raise ParameterError(f"C_F_hat = {c!r} is not a real number [N/rad]")
-    if not (np.isfinite(c) and c > 0):
-        raise ParameterError(f"C_F_hat = {c!r} N/rad is not allowed; allowed: finite, > 0")
+    _validate.nonnegative_entries(
+        "damping", d, "N m s/rad", meaning="synthetic viscous friction at the hand wheel"
+    )
+    c = _validate.positive("C_F_hat", params.C_F if C_F_hat is None else C_F_hat, "N/rad")
     n = v.shape[0]
     fn = _mapped_gain_function(convention, back_emf_compensation, n)
     p = np.tile(np.asarray(params.as_vector()).reshape(-1, 1), (1, n))

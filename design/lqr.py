@@ -25,9 +25,10 @@ from typing import Final, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..errors import ParameterError
 from ..models.linear import linearize_sweep
-from ..models.parameters import Parameters
+from ..models.parameters import Parameters, parameters_or_reference
 from ..models.symbolic import check_convention
 from .emulation import emulation_gains
 from .riccati import LqrBatchInfo, lqr_batch, psd_weight, solve_stacked
@@ -62,15 +63,6 @@ emulation loop is already well damped (``ζ ≥ 0.3``) the gains change by at mo
 
 
 # --------------------------------------------------------------------- Bryson weights
-def _positive(name: str, value: object, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-        raise ParameterError(f"{name} = {value!r} is not a real number; allowed: > 0 {unit}")
-    x = float(value)
-    if not (math.isfinite(x) and x > 0.0):
-        raise ParameterError(f"{name} = {x!r} {unit} is not allowed; allowed: finite, > 0")
-    return x
-
-
 @dataclass(frozen=True, kw_only=True, slots=True)
 class BrysonMaxima:
     """Acceptable excursions for Bryson's rule, in SI units at the hand wheel.
@@ -113,7 +105,7 @@ class BrysonMaxima:
         }
         for name, unit in units.items():
             object.__setattr__(
-                self, name, _positive(f"BrysonMaxima.{name}", getattr(self, name), unit)
+                self, name, _validate.positive(f"BrysonMaxima.{name}", getattr(self, name), unit)
             )
 
     def state_maximum(self, state: str, i_H: float) -> float:
@@ -171,15 +163,11 @@ def bryson_weights(
     R : numpy.ndarray
         Shape ``(1, 1)``, in 1/V².
     """
-    P = Parameters.reference() if params is None else params
-    if not isinstance(P, Parameters):
-        raise ParameterError(f"params must be a Parameters instance, got {type(P).__name__}")
-    mx = BrysonMaxima() if maxima is None else maxima
-    if not isinstance(mx, BrysonMaxima):
-        raise ParameterError(f"maxima must be a BrysonMaxima, got {type(mx).__name__}")
+    P = parameters_or_reference(params)
+    mx = BrysonMaxima() if maxima is None else _validate.instance("maxima", maxima, BrysonMaxima)
     if isinstance(states, str) or len(states) == 0:
         raise ParameterError(f"states = {states!r}; allowed: a non-empty sequence of names")
-    u = P.U_max if u_max is None else _positive("u_max", u_max, "V")
+    u = P.U_max if u_max is None else _validate.positive("u_max", u_max, "V")
     x_max = np.array([mx.state_maximum(s, P.i_H) for s in states])
     return np.diag(1.0 / x_max**2), np.array([[1.0 / u**2]])
 
@@ -189,13 +177,9 @@ def _plant(
     params: Parameters, speeds: ArrayLike, full: bool, convention: str
 ) -> tuple[FloatArray, FloatArray, tuple[str, ...]]:
     """Stacked ``A (M, n, n)`` and the voltage column ``B (M, n, 1)`` of the sbw plant."""
-    if not isinstance(params, Parameters):
-        raise ParameterError(
-            f"params must be a rwsteer Parameters instance, got {type(params).__name__}"
-        )
+    _validate.instance("params", params, Parameters)
     check_convention(convention)
-    if not isinstance(full, bool):
-        raise ParameterError(f"full = {full!r}; allowed: True or False")
+    _validate.flag("full", full)
     name = "sbw-full" if full else "sbw"
     sweep = linearize_sweep(name, speeds, params, convention=convention)
     j = sweep.inputs.index("u")
@@ -352,7 +336,7 @@ def _feel_problem(
     """``Q' (M, n, n)``, ``ρ``, ``N' (M, n, 1)`` and the plant ``A``, ``B`` (voltage column)."""
     A, B, states = _plant(params, speeds, full, convention)
     M, n = A.shape[0], A.shape[1]
-    r = 1.0 / params.U_max**2 if rho is None else _positive("rho", rho, "1/V^2")
+    r = 1.0 / params.U_max**2 if rho is None else _validate.positive("rho", rho, "1/V^2")
     Ke = emulation_gains(
         params,
         np.asarray(speeds, dtype=float).ravel(),

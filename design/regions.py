@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..models.parameters import ParameterError
 
 __all__ = ["DEFAULT_REGION", "PoleRegion", "parse_region"]
@@ -46,19 +47,19 @@ class PoleRegion:
     frequency: float = math.inf
 
     def __post_init__(self) -> None:
-        for name in ("decay", "damping", "frequency"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ParameterError(f"region {name} = {value!r} is not a real number")
-            object.__setattr__(self, name, float(value))
-        if not (math.isfinite(self.decay) and self.decay >= 0.0):
-            raise ParameterError(
-                f"region decay = {self.decay!r} 1/s is not allowed; allowed: finite, >= 0"
-            )
-        if not (math.isfinite(self.damping) and 0.0 <= self.damping < 1.0):
-            raise ParameterError(
-                f"region damping = {self.damping!r} is not allowed; allowed: in [0, 1)"
-            )
+        decay = _validate.nonnegative("region decay", self.decay, "1/s")
+        damping = _validate.bounded(
+            "region damping", self.damping, low=0.0, high=1.0, low_inclusive=True
+        )
+        frequency = _validate.real(
+            "region frequency",
+            self.frequency,
+            unit="rad/s",
+            allowed="> 0 (inf switches the limit off)",
+            finite=False,
+        )
+        for name, value in (("decay", decay), ("damping", damping), ("frequency", frequency)):
+            object.__setattr__(self, name, value)
         if math.isnan(self.frequency) or self.frequency <= 0.0:
             raise ParameterError(
                 f"region frequency = {self.frequency!r} rad/s is not allowed; "
@@ -130,8 +131,7 @@ class PoleRegion:
             Allowed violation [1/s] (``≥ 0``), for poles computed in floating point.
             With ``decay == 0`` a pole on the imaginary axis is never contained.
         """
-        if tol < 0 or not math.isfinite(tol):
-            raise ParameterError(f"tol = {tol!r} is not allowed; allowed: finite, >= 0")
+        tol = _validate.nonnegative("tol", tol, "1/s")
         s = np.asarray(poles, dtype=complex)
         if s.size == 0:
             return True

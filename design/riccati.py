@@ -66,6 +66,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import bounded, finite_array, integer
 from ..errors import ParameterError, RiccatiError
 from ..models.linear import sorted_poles
 from ._linalg import poly_from_roots
@@ -93,21 +94,6 @@ _MAX_NEWTON_STEPS: Final = 5
 
 
 # --------------------------------------------------------------------- validation
-def _finite_array(name: str, value: object) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} = {value!r} is not an array of real numbers") from None
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        where = f"[{', '.join(str(int(i)) for i in bad)}]" if arr.ndim else ""
-        raise ParameterError(
-            f"{name}{where} = {float(arr[tuple(bad)])!r} is not finite; "
-            "allowed: finite real entries"
-        )
-    return arr
-
-
 def _stack_shared(
     name: str, value: object, tail: tuple[int, int], M: int
 ) -> tuple[FloatArray, bool]:
@@ -115,7 +101,7 @@ def _stack_shared(
 
     A scalar is accepted for a ``(1, 1)`` tail (a single-input ``R``).
     """
-    arr = _finite_array(name, value)
+    arr = finite_array(name, value)
     if arr.ndim == 0 and tail == (1, 1):
         arr = arr.reshape(1, 1)
     if arr.shape == tail:
@@ -197,7 +183,7 @@ def _validate(
     Shared weights are checked once; the checks run over the stack only where a weight
     is stacked.
     """
-    a = _finite_array("A", A)
+    a = finite_array("A", A)
     if a.ndim == 2:
         a = a[None]
     if a.ndim != 3 or a.shape[1] != a.shape[2] or a.shape[1] == 0 or a.shape[0] == 0:
@@ -205,7 +191,7 @@ def _validate(
             f"A has shape {a.shape}; allowed: (n, n) or stacked (M, n, n) with n, M >= 1"
         )
     M, n = a.shape[0], a.shape[1]
-    b = _finite_array("B", B)
+    b = finite_array("B", B)
     if b.ndim == 2:
         b = b[None]
     if b.ndim == 1 and b.shape == (n,):  # a single input given as a vector
@@ -581,25 +567,6 @@ def _stable(A: FloatArray, B: FloatArray, K: FloatArray) -> tuple[ComplexArray, 
     return sorted_poles(E), ok
 
 
-def _check_rtol(rtol: object) -> float:
-    if isinstance(rtol, bool) or not isinstance(rtol, int | float):
-        raise ParameterError(f"rtol = {rtol!r} is not a real number; allowed: in (0, 1)")
-    x = float(rtol)
-    if not (0.0 < x < 1.0):
-        raise ParameterError(f"rtol = {x!r} is not allowed; allowed: in (0, 1)")
-    return x
-
-
-def _check_newton_steps(steps: object) -> int:
-    if isinstance(steps, bool) or not isinstance(steps, int | np.integer):
-        raise ParameterError(f"newton_steps = {steps!r} is not an integer")
-    if not 0 <= int(steps) <= _MAX_NEWTON_STEPS:
-        raise ParameterError(
-            f"newton_steps = {steps!r} is not allowed; allowed: 0 .. {_MAX_NEWTON_STEPS}"
-        )
-    return int(steps)
-
-
 # --------------------------------------------------------------------- one system
 def _lqr_one(
     A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, N: FloatArray, rtol: float
@@ -697,8 +664,8 @@ def lqr(
     >>> np.round(K, 6)  # double integrator: K = [√(q₁/r), √(q₂/r + 2√(q₁/r))]
     array([[1.      , 1.732051]])
     """
-    tol = _check_rtol(rtol)
-    a2 = _finite_array("A", A)
+    tol = bounded("rtol", rtol, low=0.0, high=1.0)
+    a2 = finite_array("A", A)
     if a2.ndim != 2:
         raise ParameterError(
             f"A has shape {a2.shape}; allowed: (n, n) (use lqr_batch for stacked systems)"
@@ -791,8 +758,8 @@ def _lqr_batch_impl(
     spectral: bool = True,
 ) -> tuple[FloatArray, FloatArray, ComplexArray, LqrBatchInfo]:
     """:func:`lqr_batch`; ``spectral=False`` skips the single-input path (for tests)."""
-    tol = _check_rtol(rtol)
-    steps = _check_newton_steps(newton_steps)
+    tol = bounded("rtol", rtol, low=0.0, high=1.0)
+    steps = integer("newton_steps", newton_steps, minimum=0, maximum=_MAX_NEWTON_STEPS)
     a, b, q, r, nn = _validate(A, B, Q, R, N)
     return solve_stacked(a, b, q, r, nn, rtol=tol, newton_steps=steps, spectral=spectral)
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+from .. import _validate
 from .parameters import GRAVITY, ParameterError, Parameters, validate_speed
 
 __all__ = [
@@ -51,14 +52,6 @@ Axle = Literal["front", "rear"]
 """The steered axle: ``"front"`` (``δ_F``) or ``"rear"`` (``δ_R``)."""
 
 _AXLES: tuple[str, ...] = ("front", "rear")
-
-
-def _check_params(p: object) -> Parameters:
-    if not isinstance(p, Parameters):
-        raise ParameterError(
-            f"p = {p!r} has type {type(p).__name__}; expected a rwsteer Parameters instance"
-        )
-    return p
 
 
 def _axle_sign(axle: object) -> float:
@@ -84,7 +77,7 @@ def understeer_gradient(p: Parameters) -> float:
     float
         ``K`` [rad s²/m].
     """
-    P = _check_params(p)
+    P = _validate.instance("p", p, Parameters)
     wheelbase = P.a + P.b
     return P.m * (P.b * P.C_R - P.a * P.C_F) / (wheelbase * P.C_F * P.C_R)
 
@@ -190,7 +183,7 @@ def yaw_rate_gain(p: Parameters, v: float, axle: Axle) -> float:
         Unknown axle, inadmissible speed, wrong parameter type, or ``v`` exactly at the
         critical speed.
     """
-    P = _check_params(p)
+    P = _validate.instance("p", p, Parameters)
     sign = _axle_sign(axle)
     speed = validate_speed(v)
     return sign * speed / _steady_denominator(P, speed)
@@ -221,7 +214,7 @@ def lateral_acceleration_gain(p: Parameters, v: float, axle: Axle) -> float:
     ParameterError
         As :func:`yaw_rate_gain`.
     """
-    P = _check_params(p)
+    P = _validate.instance("p", p, Parameters)
     sign = _axle_sign(axle)
     speed = validate_speed(v)
     return sign * speed * speed / _steady_denominator(P, speed)
@@ -246,6 +239,6 @@ def front_torque_gradient(p: Parameters) -> float:
     float
         Torque gradient at the hand wheel [N m/g] with ``g =`` :data:`GRAVITY`.
     """
-    P = _check_params(p)
+    P = _validate.instance("p", p, Parameters)
     wheelbase = P.a + P.b
     return P.t * P.m * GRAVITY * P.b / (wheelbase * P.i_ST)

@@ -18,7 +18,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._casadi_call import evaluate_dense
-from .parameters import ParameterError, Parameters, validate_speed, validate_speeds
+from .parameters import (
+    ParameterError,
+    Parameters,
+    parameters_or_reference,
+    validate_speed,
+    validate_speeds,
+)
 from .symbolic import STATE_UNITS, check_convention, check_system, symbolic_system
 
 __all__ = ["LinearModel", "LinearSweep", "linearize", "linearize_sweep", "sorted_poles"]
@@ -206,16 +212,6 @@ def _mapped(name: str, convention: str, n: int) -> ca.Function:
     return fn if n == 1 else fn.map(n, "serial")
 
 
-def _params_or_reference(params: Parameters | None) -> Parameters:
-    if params is None:
-        return Parameters.reference()
-    if not isinstance(params, Parameters):
-        raise ParameterError(
-            f"params must be a rwsteer Parameters instance, got {type(params).__name__}"
-        )
-    return params
-
-
 def _evaluate(
     name: str, convention: str, speeds: FloatArray, pmat: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -268,7 +264,7 @@ def linearize(
     check_system(system)
     check_convention(convention)
     v = validate_speed(speed)
-    P = _params_or_reference(params)
+    P = parameters_or_reference(params)
     A, B, C, D = _evaluate(system, convention, np.array([v]), np.array([P.as_vector()]))
     sym = symbolic_system(system, convention)
     return LinearModel(
@@ -316,11 +312,11 @@ def linearize_sweep(
     check_convention(convention)
     v = validate_speeds(speeds)
     if params is None or isinstance(params, Parameters):
-        P = _params_or_reference(params)
+        P = parameters_or_reference(params)
         plist: tuple[Parameters, ...] = (P,) * v.shape[0]
         pmat = np.tile(np.asarray(P.as_vector()), (v.shape[0], 1))
     else:
-        plist = tuple(_params_or_reference(p) for p in params)
+        plist = tuple(parameters_or_reference(p) for p in params)
         if len(plist) != v.shape[0]:
             raise ParameterError(
                 f"params has {len(plist)} parameter sets for {v.shape[0]} speeds; "

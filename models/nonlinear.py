@@ -54,6 +54,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..errors import SteadyStateError
 from .linear import LinearModel, linearize
 from .parameters import GRAVITY, ParameterError, Parameters, validate_speed
@@ -138,13 +139,13 @@ def _magic_formula_sx(
 
 def axle_loads(params: Parameters) -> tuple[float, float]:
     """Static axle loads ``(F_zF, F_zR) = (m g b / l, m g a / l)`` [N]."""
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     return P.m * GRAVITY * P.b / P.l, P.m * GRAVITY * P.a / P.l
 
 
 def tyre_force(params: Parameters, alpha: ArrayLike, axle: str) -> FloatArray:
     """Magic-formula lateral force [N] of the front or rear axle at slip ``alpha`` [rad]."""
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     k = _axle_index(axle)
     load = axle_loads(P)[k]
     stiffness = P.C_F if k == 0 else P.C_R
@@ -162,7 +163,7 @@ def friction_limit(params: Parameters) -> float:
     angles are physically below 90°: with ``E`` close to 1 the force peak lies beyond,
     and steady states end (:class:`SteadyStateError`) below this limit.
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     angle = P.C_mf * (_HALF_PI if P.E_mf < 1.0 else math.atan(_HALF_PI))
     peak = 1.0 if angle >= _HALF_PI else math.sin(angle)
     return GRAVITY * P.mu * peak
@@ -255,37 +256,15 @@ def linearization_function() -> ca.Function:
 
 
 # ---------------------------------------------------------------- validation helpers
-def _check_params(params: object) -> Parameters:
-    if not isinstance(params, Parameters):
-        raise ParameterError(
-            f"params = {params!r} has type {type(params).__name__}; "
-            "expected a rwsteer Parameters instance"
-        )
-    return params
-
-
 def _axle_index(axle: object) -> int:
     if not isinstance(axle, str) or axle not in _AXLES:
         raise ParameterError(f"axle = {axle!r} is unknown; allowed: {', '.join(_AXLES)}")
     return _AXLES.index(axle)
 
 
-def _real(value: object, name: str, unit: str, allowed: str) -> float:
-    if isinstance(value, np.floating | np.integer):
-        value = float(value)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(
-            f"{name} = {value!r} is not a real number; allowed: {allowed} [{unit}]"
-        )
-    x = float(value)
-    if not math.isfinite(x):
-        raise ParameterError(f"{name} = {x!r} is not finite; allowed: {allowed} [{unit}]")
-    return x
-
-
 def _angle(value: object, name: str) -> float:
     """A steering or sideslip angle [rad] with ``|angle| < π/2``."""
-    x = _real(value, name, "rad", "|angle| < pi/2")
+    x = _validate.real(name, value, unit="rad", allowed="|angle| < pi/2")
     if abs(x) >= _HALF_PI:
         raise ParameterError(
             f"{name} = {x!r} rad is out of range; allowed: |{name}| < pi/2 rad "
@@ -343,7 +322,7 @@ def nonlinear_bicycle_linearization(
         ``A (2, 2)``, ``B (2, 2)``, ``C (5, 2)``, ``D (5, 2)``; outputs in
         :data:`OUTPUTS` order.
     """
-    P = _check_params(p)
+    P = _validate.instance("p", p, Parameters)
     speed = validate_speed(v)
     x, u = _check_operating_point(x0, u0)
     out = linearization_function()(x, u, speed, P.as_vector())
@@ -374,7 +353,7 @@ def linearize_nonlinear(
         Named ``"bicycle-nonlinear"``, states ``[beta, r]``, inputs
         ``[delta_F, delta_R]``, outputs ``[beta, r, a_y, alpha_F, alpha_R]``.
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     speed = validate_speed(v)
     x0: ArrayLike
     u0: ArrayLike
@@ -479,7 +458,7 @@ def linear_steady_state(
     SteadyStateError
         At the critical speed of an oversteering machine (``A`` singular).
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     speed = validate_speed(v)
     u = np.array([_angle(delta_F, "delta_F"), _angle(delta_R, "delta_R")])
     lm = linearize("bicycle", speed, P)
@@ -737,7 +716,7 @@ def steady_state(
     ParameterError
         Invalid parameters, speed or angles.
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     speed = validate_speed(v)
     u = np.array([_angle(delta_F, "delta_F"), _angle(delta_R, "delta_R")])
     fixed = np.concatenate([[speed], P.as_vector()])
@@ -783,7 +762,7 @@ def steady_state_sweep(
     end : SteadyStateError or None
         Why the sweep stopped early (the branch folded back), else ``None``.
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     speed = validate_speed(v)
     k = _axle_index(axle)
     name = INPUTS[k]
@@ -844,11 +823,13 @@ def steady_state_for_lateral_acceleration(
         The branch from straight running folds back before reaching ``a_y`` (tyre
         saturation at the front/rear axle limits the steady-state ``a_y`` below μ g).
     """
-    P = _check_params(params)
+    P = _validate.instance("params", params, Parameters)
     speed = validate_speed(v)
     k = _axle_index(axle)
     limit = friction_limit(P)
-    target = _real(a_y, "a_y", "m/s^2", f"|a_y| < {limit:.6g} (friction limit)")
+    target = _validate.real(
+        "a_y", a_y, unit="m/s^2", allowed=f"|a_y| < {limit:.6g} (friction limit)"
+    )
     if abs(target) >= limit:
         raise ParameterError(
             f"a_y = {target!r} m/s^2 is beyond the friction limit; allowed: |a_y| < "

@@ -20,6 +20,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _validate
 from ..errors import ParameterError
 
 __all__ = [
@@ -65,17 +66,12 @@ class ParameterSpec:
 
     def check(self, value: object) -> float:
         """Return ``value`` as a float or raise :class:`ParameterError` naming the parameter."""
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(
-                f"parameter {self.symbol} = {value!r} has type {type(value).__name__}; "
-                f"expected a real number [{self.unit}] {self.allowed()}"
-            )
-        x = float(value)
-        if not math.isfinite(x):
-            raise ParameterError(
-                f"parameter {self.symbol} = {x!r} is not finite; "
-                f"allowed: a finite number [{self.unit}] {self.allowed()}"
-            )
+        x = _validate.real(
+            f"parameter {self.symbol}",
+            value,
+            unit=self.unit,
+            allowed=f"a finite number {self.allowed()}",
+        )
         low_ok = x >= self.lower if self.lower_inclusive else x > self.lower
         high_ok = x <= self.upper if self.upper_inclusive else x < self.upper
         if not (low_ok and high_ok):
@@ -369,19 +365,29 @@ def validate_speed(speed: object, *, name: str = "speed") -> float:
 
     The single-track model divides by the speed, so standstill is excluded.
     """
-    if isinstance(speed, np.floating | np.integer):
-        speed = float(speed)
-    if isinstance(speed, bool) or not isinstance(speed, int | float):
-        raise ParameterError(
-            f"{name} = {speed!r} is not a real number; allowed: finite speed > 0 m/s"
-        )
-    x = float(speed)
+    x = _validate.real(name, speed, allowed="finite speed > 0 m/s", finite=False)
     if not math.isfinite(x) or x <= 0.0:
         raise ParameterError(
             f"{name} = {x!r} m/s is not allowed; allowed: finite speed > 0 m/s "
             "(the single-track model is singular at standstill)"
         )
     return x
+
+
+def parameters_or_reference(params: object, *, name: str = "params") -> Parameters:
+    """``params`` if it is a :class:`Parameters`; the reference machine for ``None``.
+
+    Package-internal (not in ``__all__``): the default of every function that takes an
+    optional parameter set.
+
+    Raises
+    ------
+    ParameterError
+        ``params`` is neither ``None`` nor a :class:`Parameters` instance.
+    """
+    if params is None:
+        return Parameters.reference()
+    return _validate.instance(name, params, Parameters)
 
 
 def validate_speeds(speeds: object) -> NDArray[np.float64]:

@@ -35,8 +35,15 @@ from typing import Any, Final, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from .linear import linearize_sweep
-from .parameters import ParameterError, Parameters, validate_speed, validate_speeds
+from .parameters import (
+    ParameterError,
+    Parameters,
+    parameters_or_reference,
+    validate_speed,
+    validate_speeds,
+)
 from .symbolic import check_convention, check_system, symbolic_system
 
 __all__ = [
@@ -284,17 +291,6 @@ class OnsetResult:
     at_range_start: bool = False
 
 
-def _check_params(params: Parameters | None) -> Parameters:
-    if params is None:
-        return Parameters.reference()
-    if not isinstance(params, Parameters):
-        raise ParameterError(
-            f"params = {params!r} has type {type(params).__name__}; "
-            "expected a rwsteer Parameters instance"
-        )
-    return params
-
-
 def _check_grid(values: ArrayLike, label: str) -> FloatArray:
     try:
         arr = np.asarray(values, dtype=float)
@@ -313,14 +309,6 @@ def _check_grid(values: ArrayLike, label: str) -> FloatArray:
             f"({arr[k]!r} then {arr[k + 1]!r}); allowed: a strictly increasing grid"
         )
     return arr
-
-
-def _check_tolerance(value: float, label: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{label} = {value!r}; allowed: a finite number > 0")
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(f"{label} = {value!r}; allowed: a finite number > 0")
-    return float(value)
 
 
 def _crossing_pole(A: FloatArray) -> tuple[complex, bool]:
@@ -375,9 +363,9 @@ def onset_speed(
     """
     check_system(system)
     check_convention(convention)
-    P = _check_params(params)
+    P = parameters_or_reference(params)
     v = _check_grid(validate_speeds(speeds), "speeds")
-    tol = _check_tolerance(xtol, "xtol")
+    tol = _validate.positive("xtol", xtol, "m/s")
     sweep = linearize_sweep(system, v, P, convention=convention)
     absc = spectral_abscissa(sweep.A)
     unstable = absc > 0.0
@@ -499,7 +487,7 @@ def parameter_stability_intervals(
     """
     check_system(system)
     check_convention(convention)
-    P = _check_params(params)
+    P = parameters_or_reference(params)
     v = validate_speed(speed)
     if name not in Parameters.symbols():
         raise ParameterError(
@@ -511,15 +499,14 @@ def parameter_stability_intervals(
             "change its stability"
         )
     lo, hi = _check_bounds(bounds, f"bounds of {name}")
-    if isinstance(n_grid, bool) or not isinstance(n_grid, int) or n_grid < 2:
-        raise ParameterError(f"n_grid = {n_grid!r}; allowed: an integer >= 2")
+    _validate.integer("n_grid", n_grid, minimum=2)
     if spacing not in ("linear", "log"):
         raise ParameterError(f"spacing = {spacing!r}; allowed: linear, log")
     if spacing == "log" and lo < 0.0:
         raise ParameterError(
             f"bounds of {name} = {bounds!r}: log spacing needs low >= 0; use spacing='linear'"
         )
-    tol = _check_tolerance(rtol, "rtol")
+    tol = _validate.positive("rtol", rtol)
     # Validate both ends through Parameters (names the parameter and its range).
     P.replace(**{name: lo})
     P.replace(**{name: hi})

@@ -25,6 +25,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..design.damping import DampingSchedule, damping_schedule
 from ..design.emulation import back_emf_damping, emulation_gains
 from ..design.lqr import feel_lqr_design, lqr_design
@@ -514,9 +515,7 @@ def _robustness(
 # ---------------------------------------------------------------------- the study
 def _real(name: str, value: object, unit: str) -> float:
     """``value`` as float; booleans, strings and other types are refused by name."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ParameterError(f"{name} = {value!r} is not a real number [{unit}]")
-    return float(value)
+    return _validate.real(name, value, unit=unit, finite=False)  # range checked by the caller
 
 
 def _check_designs(designs: Sequence[str]) -> tuple[str, ...]:
