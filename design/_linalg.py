@@ -140,9 +140,8 @@ def _hessenberg_polys(
     and the first column of ``adj(sI − H)`` is ``x_k = (Π_{i<k} h_{i+1,i}) χ_{k+1}``.
 
     Returns ``chi`` ``(n + 1, N, n + 1)`` (``chi[k]`` ascending, ``chi[n] = 1``), the
-    Hessenberg first column ``x`` ``(N, n, n)`` (component, ascending coefficient),
-    ``α`` ``(N,)``, the reflectors ``W`` ``(N, max(n − 1, 1), n)`` (``W[:, k, k:] = w_k``)
-    and ``d`` ``(N, n)``.
+    products ``β_k = Π_{i<k} h_{i+1,i}`` ``(N, n)``, ``α`` ``(N,)``, the reflectors
+    ``W`` ``(N, max(n − 1, 1), n)`` (``W[:, k, k:] = w_k``) and ``d`` ``(N, n)``.
     """
     N, n, _ = A.shape
     d = balancing_scales(A)
@@ -171,8 +170,7 @@ def _hessenberg_polys(
             c -= (H[:, k, m] * prod)[:, None] * chi[m + 1]
         chi[k] = c
     beta = np.concatenate([np.ones((N, 1)), np.cumprod(sub, axis=1)], axis=1)  # (N, n)
-    x = beta[:, :, None] * np.swapaxes(chi[1:, :, :n], 0, 1)
-    return chi, x, alpha, W, d
+    return chi, beta, alpha, W, d
 
 
 def charpoly(A: FloatArray) -> FloatArray:
@@ -228,8 +226,9 @@ def adjugate_charpoly(A: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatAr
     u = np.asarray(u, dtype=float)
     if u.shape != A.shape[:2]:
         raise ValueError(f"u has shape {u.shape}; allowed: {A.shape[:2]} for A {A.shape}")
-    chi, x, alpha, W, d = _hessenberg_polys(A, u)
-    X = x.copy()
+    chi, beta, alpha, W, d = _hessenberg_polys(A, u)
+    n = A.shape[1]
+    X = beta[:, :, None] * np.swapaxes(chi[1:, :, :n], 0, 1)  # x_k = β_k χ_{k+1}
     for k in range(W.shape[1] - 1, -1, -1):  # X ← P₀ P₁ … X, the last reflection first
         wc = W[:, k, k:, None]
         X[:, k:, :] -= 2.0 * wc * np.sum(wc * X[:, k:, :], axis=1, keepdims=True)
@@ -241,8 +240,9 @@ def affine_charpoly(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArr
     """``p₀, q`` with ``det(sI − A₀ − dM) = p₀(s) + d q(s)``, for stacked matrices.
 
     With ``M = u vᵀ`` of rank one, the matrix determinant lemma gives
-    ``q(s) = −vᵀ adj(sI − A₀) u`` (:func:`adjugate_charpoly`), exactly affine in ``d``
-    and without the cancelling difference of two characteristic polynomials. The
+    ``q(s) = −vᵀ adj(sI − A₀) u`` (the numerator of :func:`adjugate_charpoly`, here
+    contracted with ``v`` in Hessenberg coordinates), exactly affine in ``d`` and
+    without the cancelling difference of two characteristic polynomials. The
     ``s^{n−1}`` coefficient of ``q`` is set to the exact ``−tr M``, so that a degree
     drop (``tr M = 0``) is exact rather than round-off.
 
@@ -271,10 +271,17 @@ def affine_charpoly(A0: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArr
     i = np.argmax(np.abs(u), axis=1)
     piv = u[rows, i]
     v = M[rows, i, :] / np.where(piv != 0.0, piv, 1.0)[:, None]
-    p0, X = adjugate_charpoly(A0, u)
-    q = -np.sum(v[:, :, None] * X, axis=1)
+    chi, beta, alpha, W, d = _hessenberg_polys(A0, u)
+    # q = −vᵀ (α D Q x) = −α Σ_k (Qᵀ D v)_k β_k χ_{k+1}: transform v forward (n
+    # numbers per row) rather than the polynomial vector x back.
+    n = A0.shape[1]
+    vh = v * d
+    for k in range(W.shape[1]):
+        w = W[:, k, k:]
+        vh[:, k:] -= 2.0 * w * np.sum(w * vh[:, k:], axis=1, keepdims=True)
+    q = -alpha[:, None] * np.sum((vh * beta).T[:, :, None] * chi[1:, :, :n], axis=0)
     q[:, -1] = -np.trace(M, axis1=1, axis2=2)
-    return p0, q
+    return np.ascontiguousarray(chi[0]), q
 
 
 # ------------------------------------------------------------------ from the roots
