@@ -35,6 +35,7 @@ nav:
       - rwsteer.design: api/design.md
       - rwsteer.studies: api/studies.md
       - rwsteer.testing: api/testing.md
+      - rwsteer.errors: api/errors.md
   - Changelog: changelog.md
 
 validation:
