@@ -55,7 +55,7 @@ DESIGNS: Final = (*COLUMNS, *METHODS)
 """Systems compared by the study, in report order: the columns, then every design method
 of :data:`rwsteer.design.METHODS`."""
 
-DESIGN_LABELS: Final = {
+DESIGN_LABELS: Final[dict[str, str]] = {
     "fws-column": "front-steered, mechanical column (feel reference)",
     "rws-column": "rear-steered, mechanical column",
     **{m: f"steer-by-wire, {REGISTRY[m].description}" for m in METHODS},
@@ -616,10 +616,9 @@ def speed_sweep(
             if sbw is None:  # built above whenever a steer-by-wire design is run
                 raise RuntimeError("internal error: steer-by-wire plant missing")
             sweep = sbw
-            uses_damping = "damping" in REGISTRY[name].options
-            res = design(
-                check_method(name), P, v, region=region, damping=d_fixed if uses_damping else None
-            )
+            method = check_method(name)
+            uses_damping = "damping" in REGISTRY[method].options
+            res = design(method, P, v, region=region, damping=d_fixed if uses_damping else None)
             K, dvec = res.K, res.damping
             if res.schedule is not None:
                 schedule = res.schedule

@@ -111,6 +111,7 @@ def test_options_are_resolved_and_recorded() -> None:
     res = design("feel-lqr", REF, SPEEDS, damping=0.7, rho=2.0)
     assert res.options.damping == 0.7 and res.options.rho == 2.0
     assert res.options.back_emf_compensation is True
+    assert res.damping is not None
     assert_allclose(res.damping, np.full(SPEEDS.size, 0.7), rtol=0, atol=0)
     assert_allclose(res.K, feel_lqr_design(REF, SPEEDS, damping=0.7, rho=2.0)[0], rtol=1e-12)
     lqr = design("lqr", REF, SPEEDS)
@@ -184,7 +185,8 @@ def test_optimal_damping_carries_its_schedule() -> None:
     res = design("optimal-damping", REF, SPEEDS, region=region)
     sched = damping_schedule(REF, SPEEDS, region)
     assert res.schedule is not None and res.region_feasible is not None
-    assert_allclose(res.damping, sched.damping, rtol=1e-12, atol=0)
+    assert res.damping is not None
+    assert_allclose(res.damping, np.asarray(sched.damping), rtol=1e-12, atol=0)
     assert np.array_equal(res.region_feasible, sched.feasible)
     assert res.in_region[res.region_feasible].all()
 
@@ -241,4 +243,4 @@ def test_cli_choices_come_from_the_registry() -> None:
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     for command in ("design", "export-c"):
         method = next(a for a in sub.choices[command]._actions if a.dest == "method")
-        assert tuple(method.choices) == METHODS  # type: ignore[arg-type]
+        assert tuple(method.choices or ()) == METHODS

@@ -178,7 +178,7 @@ def add_speed_args(p: argparse.ArgumentParser, *, default: str | None = None) ->
     p.set_defaults(_speeds_default=default)
 
 
-def add_region_arg(p: argparse.ArgumentParser, *, help: str) -> None:
+def add_region_arg(p: argparse._ActionsContainer, *, help: str) -> None:
     """``--region decay=S,damping=Z,frequency=W``."""
     p.add_argument("--region", default=None, metavar=REGION_METAVAR, help=help)
 
