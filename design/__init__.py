@@ -2,12 +2,18 @@
 
 The public API is flat: ``from rwsteer.design import emulation_gain, PoleRegion``.
 
-The LMI certificate names (``certify``, ``certify_robust``, ...) are imported on first
-use, so that importing the package does not pay for importing cvxpy.
+The certificate modules import cvxpy only inside the common-``P`` SDP
+(``certify_common``, ``certify_robust``), so importing the package does not pay for it.
 """
 
-from typing import TYPE_CHECKING, Any
-
+from .certificates import (
+    Certificate,
+    CertificateMethod,
+    CertificateStatus,
+    certify,
+    certify_batch,
+    certify_common,
+)
 from .damping import (
     DEFAULT_DAMPING_RANGE,
     DampingResult,
@@ -43,6 +49,12 @@ from .lqr import (
     lqr_design,
 )
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
+from .robust import (
+    IntervalCertificate,
+    RobustCertificate,
+    certify_robust,
+    emulation_closed_loop_affine,
+)
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
@@ -51,6 +63,7 @@ __all__ = [
     "FEEL_Q_SCALE",
     "BrysonMaxima",
     "Certificate",
+    "CertificateMethod",
     "CertificateStatus",
     "DampingResult",
     "DampingSchedule",
@@ -63,6 +76,8 @@ __all__ = [
     "back_emf_damping",
     "bryson_weights",
     "certify",
+    "certify_batch",
+    "certify_common",
     "certify_robust",
     "check_prefix",
     "damping_schedule",
@@ -82,34 +97,3 @@ __all__ = [
     "optimal_damping",
     "parse_region",
 ]
-
-_LAZY_LMI = frozenset(
-    {
-        "Certificate",
-        "CertificateStatus",
-        "IntervalCertificate",
-        "RobustCertificate",
-        "certify",
-        "certify_robust",
-        "emulation_closed_loop_affine",
-    }
-)
-
-if TYPE_CHECKING:
-    from .lmi import (
-        Certificate,
-        CertificateStatus,
-        IntervalCertificate,
-        RobustCertificate,
-        certify,
-        certify_robust,
-        emulation_closed_loop_affine,
-    )
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY_LMI:
-        from . import lmi
-
-        return getattr(lmi, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

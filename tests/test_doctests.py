@@ -39,7 +39,9 @@ MODULES = _modules()
 
 
 def test_the_mapped_subpackages_are_walked() -> None:
-    assert {"rwsteer.models.linear", "rwsteer.design.lmi", "rwsteer.studies.sweep"} <= set(MODULES)
+    assert {"rwsteer.models.linear", "rwsteer.design.certificates", "rwsteer.studies.sweep"} <= set(
+        MODULES
+    )
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -50,7 +52,9 @@ def test_docstring_examples(name: str) -> None:
     assert result.failed == 0, f"{name}: {result.failed} of {result.attempted} examples failed"
 
 
-@pytest.mark.parametrize("name", ["rwsteer.models.linear", "rwsteer.design.lmi", "rwsteer.testing"])
+@pytest.mark.parametrize(
+    "name", ["rwsteer.models.linear", "rwsteer.design.certificates", "rwsteer.testing"]
+)
 def test_documented_modules_have_examples(name: str) -> None:
     # Guards against a walk or finder change that silently runs zero examples.
     finder = doctest.DocTestFinder()

@@ -1,114 +1,66 @@
-"""LMI pole-region certificates: theory, soundness, the affine closed loop, robust pieces.
+"""Pole-region certificates: theory, the solver-free certificate, batches and the SDP.
 
 Independent references used here: the Chilali–Gahinet matrices are rebuilt with
 ``numpy.kron`` from the characteristic matrices ``(L, M)`` of each region part, whose
-sign pattern is checked against the geometry of :class:`PoleRegion` point by point;
-closed loops are rebuilt from the hand-derived plant of ``tests/reference.py`` and from
-``linearize_sweep``; eigenvalues are recomputed with ``numpy.linalg.eigvals``.
+sign pattern is checked against the geometry of :class:`PoleRegion` point by point
+(``tests/lmi_reference.py``); closed loops of the reference machine come from
+``linearize_sweep`` with the LQR and optimal-damping designs; eigenvalues are
+recomputed with ``numpy.linalg.eigvals``; the balancing is compared with
+``scipy.linalg.matrix_balance``; the SDP (cvxpy + Clarabel) is the second opinion for
+the solver-free certificate.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
-from collections.abc import Callable
+import re
+import subprocess
+import sys
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 import pytest
+import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
-from scipy.optimize import linprog
 
-from rwsteer.design import PoleRegion, emulation_gain, emulation_gains, lmi
-from rwsteer.design.lmi import (
-    COMBINATIONS,
+from rwsteer.design import (
+    DEFAULT_REGION,
+    PoleRegion,
+    _sdp,
+    certificates,
+    damping_schedule,
+    emulation_gain,
+    emulation_gains,
+    lqr_design,
+)
+from rwsteer.design.certificates import (
     LMI_TOLERANCE,
+    P_TOLERANCE,
+    Certificate,
+    CertificateBatch,
     certify,
-    certify_robust,
-    closed_loop_coefficient_function,
-    combination_vertices,
-    emulation_closed_loop_affine,
+    certify_batch,
+    certify_common,
     region_lmi_matrices,
     region_lmi_residuals,
 )
-from rwsteer.models import CONVENTIONS, ParameterError, Parameters, linearize, linearize_sweep
+from rwsteer.design.robust import certify_robust
+from rwsteer.models import ParameterError, Parameters, linearize, linearize_sweep
 
-from .reference import reference_matrices
-from .strategies import physical_parameters
+from .lmi_reference import characteristic, kron_lmi, real_block_matrix
 
 FloatArray = NDArray[np.float64]
 REF = Parameters.reference()
-
-# Exact-affinity check: the decomposition and the direct linearisation evaluate the same
-# rational expressions in a different order, so they agree to a few ulps of the largest
-# entry (entries reach ~1e4 here); 1e-12 relative leaves three orders of magnitude.
-AFFINE_RTOL = 1e-12
+SPEEDS = np.arange(1.0, 40.0001, 0.5)
+"""Reference speeds 1–40 m/s for the closed loops of the reference machine."""
 
 
-# ----------------------------------------------------------------- independent references
-def characteristic(region: PoleRegion) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """``(L, M)`` of each active part, ``f(s) = L + M s + Mᵀ s̄`` (written from the theory)."""
-    parts = {"decay": (np.array([[2.0 * region.decay]]), np.array([[1.0]]))}
-    if region.damping > 0:
-        th = math.acos(region.damping)
-        s, c = math.sin(th), math.cos(th)
-        parts["sector"] = (np.zeros((2, 2)), np.array([[s, c], [-c, s]]))
-    if math.isfinite(region.frequency):
-        parts["disk"] = (-region.frequency * np.eye(2), np.array([[0.0, 1.0], [0.0, 0.0]]))
-    return parts
-
-
-def kron_lmi(A: FloatArray, P: FloatArray, L: FloatArray, M: FloatArray) -> FloatArray:
-    """``L ⊗ P + M ⊗ (A P) + Mᵀ ⊗ (A P)ᵀ``."""
-    AP = A @ P
-    out: FloatArray = np.kron(L, P) + np.kron(M, AP) + np.kron(M.T, AP.T)
-    return out
-
-
-def real_block_matrix(poles: list[complex], rng: np.random.Generator) -> FloatArray:
-    """``A = V D V⁻¹`` with the given poles (one entry per conjugate pair, Im > 0).
-
-    ``V = Q diag(g)`` with ``Q`` orthogonal and gains in [0.5, 2]: eigenvector condition
-    number at most 4, so a certificate ``P`` with modest condition number exists.
-    """
-    blocks = []
-    for s in poles:
-        if s.imag != 0.0:
-            blocks.append(np.array([[s.real, s.imag], [-s.imag, s.real]]))
-        else:
-            blocks.append(np.array([[s.real]]))
-    n = sum(b.shape[0] for b in blocks)
-    D = np.zeros((n, n))
-    k = 0
-    for b in blocks:
-        D[k : k + b.shape[0], k : k + b.shape[0]] = b
-        k += b.shape[0]
-    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
-    V = Q @ np.diag(rng.uniform(0.5, 2.0, n))
-    out: FloatArray = V @ D @ np.linalg.inv(V)
-    return out
-
-
-def direct_closed_loops(
-    params: Parameters,
-    speeds: FloatArray,
-    C_F: float,
-    C_R: float,
-    damping: FloatArray,
-) -> FloatArray:
-    """``A_sbw(v, C_F, C_R) − B_u K_emul(v, Ĉ_F = params.C_F, d)`` through linearize_sweep."""
-    true = params.replace(C_F=C_F, C_R=C_R)
-    sweep = linearize_sweep("sbw", speeds, true)
-    K = emulation_gains(params, speeds, damping)
-    out: FloatArray = sweep.A - sweep.B[:, :, [0]] @ K[:, None, :]
-    return out
-
-
-def assert_certificate_sound(A: FloatArray, cert: lmi.Certificate, region: PoleRegion) -> None:
+# ----------------------------------------------------------------- independent checks
+def assert_certificate_sound(A: FloatArray, cert: Certificate, region: PoleRegion) -> None:
     """Recompute everything a certified result claims, without the module's checks."""
     poles = np.linalg.eigvals(A)
     assert region.contains(poles), f"certified but poles {poles} outside {region.describe()}"
@@ -121,6 +73,49 @@ def assert_certificate_sound(A: FloatArray, cert: lmi.Certificate, region: PoleR
     for part, (L, M) in characteristic(region).items():
         top = float(np.linalg.eigvalsh(kron_lmi(A, P, L, M))[-1])
         assert top < 0.0, f"{part} LMI has eigenvalue {top} >= 0 with the returned P"
+
+
+MESSAGE_POLE = re.compile(
+    r"pole (?P<re>\S+?)(?:(?P<im>[+-]\S+)j \(and its conjugate\))? is outside the region: "
+    r"(?P<d>\S+) 1/s beyond the (?P<part>decay limit|stability limit|damping sector|frequency disk)"
+)
+PART_OF_LABEL = {
+    "decay limit": "decay",
+    "stability limit": "decay",
+    "damping sector": "sector",
+    "frequency disk": "disk",
+}
+
+
+def outside_distance(s: complex, part: str, region: PoleRegion) -> float:
+    """Distance of ``s`` beyond one constraint set (> 0 outside), from the geometry."""
+    if part == "decay":
+        return s.real + region.decay
+    if part == "disk":
+        return abs(s) - region.frequency
+    theta = math.acos(region.damping)
+    gap = math.atan2(abs(s.imag), -s.real) - theta  # angle beyond the boundary ray
+    return abs(s) * math.sin(gap) if gap < 0.5 * math.pi else abs(s)
+
+
+def assert_infeasible_message_names_the_worst_pole(
+    A: FloatArray, cert: Certificate, region: PoleRegion
+) -> None:
+    """The message names a pole of ``A``, a violated part and its distance beyond it."""
+    found = MESSAGE_POLE.search(cert.message)
+    assert found is not None, cert.message
+    named = complex(float(found["re"]), abs(float(found["im"] or 0.0)))
+    poles = np.linalg.eigvals(A)
+    pole = complex(poles[int(np.argmin(np.abs(poles - named)))])
+    # Six significant digits printed; LAPACK eigenvalues of a matrix with eigenvector
+    # condition number <= 4 agree to ~1e-14 relative.
+    assert abs(pole - named) <= 1e-5 * max(abs(pole), 1.0), (pole, cert.message)
+    dist = outside_distance(
+        complex(pole.real, abs(pole.imag)), PART_OF_LABEL[found["part"]], region
+    )
+    assert dist > 0.0
+    # Three significant digits printed.
+    assert float(found["d"]) == pytest.approx(dist, rel=5e-3), cert.message
 
 
 # ----------------------------------------------------------------- strategies
@@ -231,6 +226,7 @@ def test_inside_matrices_are_certified_soundly(
     assert cert.status == "certified", cert.message
     assert_certificate_sound(A, cert, region)
     assert all(v <= -LMI_TOLERANCE for v in cert.lmi_relative.values())
+    assert cert.method in ("eigenvector", "lyapunov") and cert.solver_status == "none"
 
 
 @settings(max_examples=90)
@@ -247,12 +243,16 @@ def test_outside_matrices_are_never_certified(
     # Poles outside the region prove that no P exists (the region LMIs are necessary),
     # so the verdict is "infeasible" whatever the solver reported.
     assert cert.status == "infeasible", (part, cert.message)
+    assert_infeasible_message_names_the_worst_pole(A, cert, region)
 
 
 def test_unstable_scalar_is_infeasible() -> None:
     cert = certify([[1.0]], PoleRegion())
     assert cert.status == "infeasible", cert.message
-    assert cert.solver_status == "infeasible"
+    # The SDP of the same matrix: Clarabel proves the Lyapunov LMI infeasible.
+    sdp = certify_common([[[1.0]]], PoleRegion())
+    assert sdp.status == "infeasible", sdp.message
+    assert sdp.solver_status == "infeasible"
 
 
 def test_boundary_pole_is_not_certified() -> None:
@@ -260,7 +260,10 @@ def test_boundary_pole_is_not_certified() -> None:
     region = PoleRegion(decay=1.0)
     A = np.diag([-1.0, -2.0])
     assert region.contains(np.linalg.eigvals(A))
-    assert certify(A, region).status == "not-certified"
+    cert = certify(A, region)
+    assert cert.status == "not-certified"
+    assert cert.message.startswith("a pole lies on the region boundary (distance 0 1/s")
+    assert certify_common(A[None], region).status == "not-certified"
 
 
 def test_certificate_in_original_coordinates_for_a_badly_scaled_loop() -> None:
@@ -279,16 +282,16 @@ def test_certificate_in_original_coordinates_for_a_badly_scaled_loop() -> None:
 
 def test_problem_is_dpp_built_once_and_reused() -> None:
     parts = ("decay", "sector")
-    first = lmi._problem(3, 1, parts)
-    assert first is lmi._problem(3, 1, parts)
+    first = _sdp.problem(3, 1, parts)
+    assert first is _sdp.problem(3, 1, parts)
     assert first.problem.is_dpp()
     region = PoleRegion(decay=0.5, damping=0.5)
-    good = np.diag([-1.0, -2.0, -3.0])
-    bad = np.diag([-1.0, -2.0, 0.2])
+    good = np.diag([-1.0, -2.0, -3.0])[None]
+    bad = np.diag([-1.0, -2.0, 0.2])[None]
     # Alternating data on the same compiled problem: each result follows its own data.
-    assert certify(good, region).certified
-    assert not certify(bad, region).certified
-    assert certify(good, region).certified
+    assert certify_common(good, region).certified
+    assert not certify_common(bad, region).certified
+    assert certify_common(good, region).certified
 
 
 # ----------------------------------------------------------------- solver failure paths
@@ -301,7 +304,7 @@ def test_clarabel_panic_gives_not_certified(monkeypatch: pytest.MonkeyPatch) -> 
         raise FakePanic("thread panicked at 'index out of bounds'")
 
     monkeypatch.setattr(cp.Problem, "solve", panic)
-    cert = certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5))
+    cert = certify_common(np.diag([-1.0, -2.0])[None], PoleRegion(decay=0.5))
     assert cert.status == "not-certified"
     assert cert.solver_status == "solver_panic"
     assert "FakePanic" in cert.message
@@ -318,8 +321,10 @@ def test_solver_error_gives_not_certified(monkeypatch: pytest.MonkeyPatch) -> No
         raise cp.SolverError("Solver 'CLARABEL' failed.")
 
     monkeypatch.setattr(cp.Problem, "solve", fail)
-    cert = certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5))
+    cert = certify_common(np.diag([-1.0, -2.0])[None], PoleRegion(decay=0.5))
     assert (cert.status, cert.solver_status) == ("not-certified", "solver_error")
+    # The solver-free certificate does not touch cvxpy.
+    assert certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5)).certified
 
 
 def test_keyboard_interrupt_propagates(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -328,7 +333,7 @@ def test_keyboard_interrupt_propagates(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(cp.Problem, "solve", interrupt)
     with pytest.raises(KeyboardInterrupt):
-        certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5))
+        certify_common(np.diag([-1.0, -2.0])[None], PoleRegion(decay=0.5))
 
 
 @pytest.mark.parametrize(
@@ -352,7 +357,7 @@ def test_false_optimal_is_caught_by_verification(
 
     monkeypatch.setattr(cp.Problem, "solve", lie)
     region = PoleRegion(decay=0.5)
-    cert = certify(A, region)
+    cert = certify_common(A[None], region)
     assert cert.solver_status == "optimal"
     if region.contains(np.linalg.eigvals(A)):
         assert cert.status == "not-certified"
@@ -371,208 +376,9 @@ def test_inaccurate_optimum_is_not_a_proof(monkeypatch: pytest.MonkeyPatch) -> N
         return out
 
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
-    cert = certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5))
+    cert = certify_common(np.diag([-1.0, -2.0])[None], PoleRegion(decay=0.5))
     assert cert.status == "not-certified"
     assert cert.solver_status == "optimal_inaccurate"
-
-
-# ----------------------------------------------------------------- affine closed loop
-@pytest.mark.parametrize("back_emf", [True, False])
-@pytest.mark.parametrize("convention", CONVENTIONS)
-@settings(max_examples=25)
-@given(
-    p=physical_parameters(),
-    v=st.floats(0.5, 60.0),
-    kf=st.floats(0.5, 1.5),
-    kr=st.floats(0.5, 1.5),
-    d=st.floats(0.0, 10.0),
-)
-def test_affine_decomposition_is_exact(
-    convention: str, back_emf: bool, p: Parameters, v: float, kf: float, kr: float, d: float
-) -> None:
-    aff = emulation_closed_loop_affine(p, back_emf_compensation=back_emf, convention=convention)
-    A = aff.evaluate(v, kf * p.C_F, kr * p.C_R, d)[0]
-    true = p.replace(C_F=kf * p.C_F, C_R=kr * p.C_R)
-    K = emulation_gain(p, v, d, back_emf_compensation=back_emf, convention=convention)
-    A_hand, B_hand, _, _ = reference_matrices("sbw", v, true, convention)
-    expected = A_hand - B_hand[:, [0]] @ K[None, :]
-    m = linearize("sbw", v, true, convention=convention)
-    via_casadi = m.A - m.B[:, [0]] @ K[None, :]
-    for ref in (expected, via_casadi):
-        err = float(np.abs(A - ref).max()) / float(np.abs(ref).max())
-        assert err <= AFFINE_RTOL, err
-
-
-def test_coefficient_function_is_named_and_shaped() -> None:
-    fn = closed_loop_coefficient_function("iso", back_emf_compensation=True)
-    assert fn.name() == "emulation_closed_loop_coefficients"
-    assert fn.name_out() == ["A0", "M"]
-    aff = emulation_closed_loop_affine(REF)
-    assert aff.M.shape == (len(COMBINATIONS), 4, 4)
-    assert aff.names == COMBINATIONS
-    # The last state is the hand-wheel angle: φ' = φ̇ does not depend on anything.
-    np.testing.assert_array_equal(aff.A0[3], [0.0, 0.0, 1.0, 0.0])
-    assert np.all(aff.M[:, 3, :] == 0.0)
-
-
-@settings(max_examples=40)
-@given(
-    v1=st.floats(1.0, 30.0),
-    width=st.floats(0.01, 20.0),
-    dcf=st.floats(0.0, 0.5),
-    dcr=st.floats(0.0, 0.5),
-    d1=st.floats(0.0, 5.0),
-    dd=st.floats(0.0, 3.0),
-    t=st.tuples(*(st.floats(0.0, 1.0) for _ in range(4))),
-)
-def test_vertices_contain_every_combination_of_the_box(
-    v1: float,
-    width: float,
-    dcf: float,
-    dcr: float,
-    d1: float,
-    dd: float,
-    t: tuple[float, float, float, float],
-) -> None:
-    v2 = v1 + width
-    cf = (REF.C_F * (1 - dcf), REF.C_F * (1 + dcf))
-    cr = (REF.C_R * (1 - dcr), REF.C_R * (1 + dcr))
-    db = (d1, d1 + dd)
-    V = combination_vertices((v1, v2), cf, cr, db)
-    # A point of the box (speed, C_F, C_R, d) and its combination vector.
-    v = v1 + t[0] * width
-    z = lmi.AffineClosedLoop.combinations(
-        v, cf[0] + t[1] * (cf[1] - cf[0]), cr[0] + t[2] * (cr[1] - cr[0]), db[0] + t[3] * dd
-    )[0]
-    # Convex-hull membership by a feasibility LP in the weights λ ≥ 0, Σλ = 1, Vᵀλ = z,
-    # with each coordinate scaled by its largest vertex magnitude.
-    scale = np.maximum(np.abs(V).max(axis=0), 1e-300)
-    A_eq = np.vstack([(V / scale).T, np.ones(V.shape[0])])
-    b_eq = np.concatenate([z / scale, [1.0]])
-    res = linprog(np.zeros(V.shape[0]), A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-    assert res.status == 0, res.message
-
-
-def test_vertex_counts() -> None:
-    box = ((4e5 * 0.9, 4e5 * 1.1), (2.5e5 * 0.9, 2.5e5 * 1.1))
-    assert combination_vertices((5.0, 20.0), *box, (2.0, 2.0)).shape == (12, 8)
-    assert combination_vertices((5.0, 20.0), *box, (1.0, 2.0)).shape == (24, 8)
-    point = ((4e5, 4e5), (2.5e5, 2.5e5))
-    assert combination_vertices((5.0, 20.0), *point, (2.0, 2.0)).shape == (3, 8)
-
-
-# ----------------------------------------------------------------- robust certificates
-def verify_by_sampling(
-    cert: lmi.RobustCertificate,
-    params: Parameters,
-    damping_at: Callable[[FloatArray], FloatArray],
-    n_speeds: int = 40,
-    n_stiff: int = 5,
-) -> None:
-    """Every sampled closed loop of every certified piece: poles in the region and the
-    piece's P certifies it (the LMIs are affine in A, so the common P covers the box)."""
-    region = cert.region
-    ref = characteristic(region)
-    for piece in cert.intervals:
-        if not piece.certified:
-            continue
-        lo, hi = piece.speed_interval
-        speeds = np.linspace(lo, hi, n_speeds)
-        T, Pt = piece.scaling, piece.P_scaled
-        assert Pt is not None and piece.P is not None
-        np.testing.assert_array_equal(piece.P, (Pt * T[:, None]) * T[None, :])
-        for C_F in np.linspace(*cert.cf_bounds, n_stiff):
-            for C_R in np.linspace(*cert.cr_bounds, n_stiff):
-                loops = direct_closed_loops(params, speeds, C_F, C_R, damping_at(speeds))
-                poles = np.linalg.eigvals(loops)
-                assert region.contains(poles), (lo, hi, C_F, C_R, region.margin(poles))
-                for A in loops:
-                    At = (A / T[:, None]) * T[None, :]
-                    for part, (L, M) in ref.items():
-                        top = float(np.linalg.eigvalsh(kron_lmi(At, Pt, L, M))[-1])
-                        assert top < 0.0, (part, lo, hi, C_F, C_R, top)
-
-
-def test_reference_machine_fixed_damping_is_certified() -> None:
-    """d = 2 N m s/rad, 5–20 m/s, ±10 % stiffness, decay 0.1 1/s (the issue's example)."""
-    region = PoleRegion(decay=0.1)
-    cert = certify_robust(REF, (5.0, 20.0), damping=2.0, region=region)
-    assert cert.status == "certified", [p.message for p in cert.failed()]
-    assert cert.intervals[0].speed_interval[0] == 5.0
-    assert cert.intervals[-1].speed_interval[1] == 20.0
-    assert all(p.n_vertices == 12 for p in cert.intervals)
-    verify_by_sampling(cert, REF, lambda v: np.full(v.shape, 2.0))
-    json.dumps(cert.as_dict(), allow_nan=False)
-
-
-def test_reference_machine_schedule_is_certified() -> None:
-    knots, values = [4.0, 12.0, 22.0], [1.0, 2.0, 3.0]
-    region = PoleRegion(decay=0.1, damping=0.1)
-    cert = certify_robust(REF, (5.0, 20.0), schedule=(knots, values), region=region)
-    assert cert.status == "certified", [p.message for p in cert.failed()]
-    for piece in cert.intervals:
-        lo, hi = piece.speed_interval
-        d_lo, d_hi = piece.damping_bounds
-        sampled = np.interp(np.linspace(lo, hi, 50), knots, values)
-        assert d_lo <= sampled.min() and sampled.max() <= d_hi
-    verify_by_sampling(cert, REF, lambda v: np.interp(v, knots, values), n_speeds=20, n_stiff=3)
-
-
-def test_pieces_tile_the_interval_and_partial_results_are_sound() -> None:
-    """Decay 0.4 fails near 20 m/s (the true abscissa is about −0.35 there)."""
-    region = PoleRegion(decay=0.4)
-    cert = certify_robust(REF, (10.0, 20.0), damping=2.0, region=region, min_width=1.25)
-    assert cert.status != "certified"
-    edges = [p.speed_interval for p in cert.intervals]
-    assert edges[0][0] == 10.0 and edges[-1][1] == 20.0
-    assert all(a[1] == b[0] for a, b in itertools.pairwise(edges))
-    assert any(p.certified for p in cert.intervals)  # low speeds have decay up to ~1.4
-    last = cert.intervals[-1]
-    assert not last.certified and last.sample_margin < 0.0
-    # Direct check that the design really violates the region at 20 m/s.
-    loops = direct_closed_loops(
-        REF, np.array([20.0]), REF.C_F * 0.9, REF.C_R * 0.9, np.array([2.0])
-    )
-    assert not region.contains(np.linalg.eigvals(loops))
-    verify_by_sampling(cert, REF, lambda v: np.full(v.shape, 2.0), n_speeds=10, n_stiff=3)
-
-
-@settings(max_examples=12)
-@given(
-    p=physical_parameters(),
-    v1=st.floats(2.0, 20.0),
-    width=st.floats(1.0, 10.0),
-    d=st.floats(0.2, 5.0),
-    fraction=st.floats(0.0, 0.9),
-    zeta=st.one_of(st.just(0.0), st.floats(0.05, 0.3)),
-)
-def test_robust_certificates_of_random_machines_survive_dense_sampling(
-    p: Parameters, v1: float, width: float, d: float, fraction: float, zeta: float
-) -> None:
-    """Whatever is certified for a random machine holds on a dense sample of its box."""
-    v2 = v1 + width
-    # A decay requirement below the sampled best, so that some pieces can certify.
-    loops = emulation_closed_loop_affine(p).evaluate(np.linspace(v1, v2, 20), p.C_F, p.C_R, d)
-    abscissa = float(np.linalg.eigvals(loops).real.max())
-    region = PoleRegion(decay=max(0.0, -fraction * abscissa), damping=zeta)
-    cert = certify_robust(
-        p, (v1, v2), damping=d, region=region, cf_mismatch=0.05, cr_mismatch=0.05,
-        min_width=width / 4.0,
-    )  # fmt: skip
-    assert cert.n_solves <= 7  # at most two levels of bisection below the whole interval
-    verify_by_sampling(cert, p, lambda v: np.full(v.shape, d), n_speeds=12, n_stiff=3)
-
-
-def test_infeasible_interval_is_reported_infeasible() -> None:
-    """Decay 1 1/s over 15–20 m/s: every closed loop of the box violates it."""
-    region = PoleRegion(decay=1.0)
-    cert = certify_robust(REF, (15.0, 20.0), damping=2.0, region=region, min_width=2.5)
-    assert not any(p.certified for p in cert.intervals)
-    assert all(p.sample_margin < 0.0 for p in cert.intervals)
-    assert all(p.status in ("infeasible", "not-certified") for p in cert.intervals)
-    assert cert.status in ("infeasible", "not-certified")
-    assert cert.failed() == cert.intervals
-    assert cert.merged()[0][:2] == (15.0, 20.0)
 
 
 # ----------------------------------------------------------------- error paths
@@ -595,56 +401,437 @@ def test_lmi_matrices_reject_mismatched_p() -> None:
         region_lmi_matrices(np.eye(2), np.eye(3), PoleRegion())
 
 
+# ----------------------------------------------------------------- solver-free certificates
+@st.composite
+def sized_inside_cases(draw: st.DrawFn) -> tuple[PoleRegion, list[complex], int]:
+    """A region and ``n = 2..6`` poles strictly inside it (real poles and pairs)."""
+    region = draw(regions())
+    n = draw(st.integers(2, 6))
+    pairs = draw(st.integers(0, n // 2))
+    poles = [_inside_pole(draw, region) for _ in range(pairs)]
+    poles = [z if z.imag > 0 else complex(z.real, 0.5 * abs(z.real)) for z in poles]
+    poles = [
+        z if region.margin([z]) > 0 else complex(z.real, 0.0) for z in poles
+    ]  # a pair pushed out of a narrow sector falls back to a real pole
+    reals = [complex(_inside_pole(draw, region).real, 0.0) for _ in range(n - 2 * pairs)]
+    return region, poles + reals, draw(st.integers(0, 2**32 - 1))
+
+
+def balanced_residuals(cert: Certificate, A: FloatArray) -> dict[str, float]:
+    """``λ_max / scale`` of each part recomputed with numpy.kron in balanced coordinates."""
+    T = cert.scaling
+    At = (A / T[:, None]) * T[None, :]
+    Pt = cert.P_scaled
+    assert Pt is not None
+    nA, nP = float(np.linalg.norm(At, 2)), float(np.linalg.norm(Pt, 2))
+    region = cert.region
+    scales = {
+        "decay": 2.0 * (nA + region.decay) * nP,
+        "sector": 2.0 * nA * nP,
+        "disk": (region.frequency + nA) * nP,
+    }
+    return {
+        part: float(np.linalg.eigvalsh(kron_lmi(At, Pt, L, M))[-1]) / scales[part]
+        for part, (L, M) in characteristic(region).items()
+    }
+
+
+@settings(max_examples=80)
+@given(case=sized_inside_cases())
+def test_random_matrices_2_to_6_with_poles_inside_are_certified(
+    case: tuple[PoleRegion, list[complex], int],
+) -> None:
+    region, poles, seed = case
+    A = real_block_matrix(poles, np.random.default_rng(seed))
+    assert 2 <= A.shape[0] <= 6
+    assert region.margin(np.linalg.eigvals(A)) > 0.0  # construction check
+    cert = certify(A, region)
+    # Eigenvector condition number <= 4 and poles 5 % inside: the eigenvector P alone has a
+    # margin of about 0.05 / 16 relative, far above LMI_TOLERANCE.
+    assert cert.status == "certified", cert.message
+    assert_certificate_sound(A, cert, region)
+    assert cert.P_min_eig is not None and cert.P_scaled is not None
+    ev = np.linalg.eigvalsh(cert.P_scaled)
+    assert ev[0] > P_TOLERANCE * ev[-1]
+    for part, rel in balanced_residuals(cert, A).items():
+        # The module claims <= -1e-9; an independent evaluation differs by rounding of
+        # order 1e-15 relative, so half the claim is a safe bound.
+        assert rel <= -0.5 * LMI_TOLERANCE, (part, rel)
+        assert rel == pytest.approx(cert.lmi_relative[part], rel=1e-6, abs=1e-13)
+
+
+def sector_pair(r: float, zeta: float, offset: float = 0.0) -> complex:
+    """The pole ``r e^{i(π − θ + δ)}`` with ``r sin δ = offset`` inside the sector edge."""
+    theta = math.acos(zeta) - math.asin(offset / r)
+    return complex(-r * math.cos(theta), r * math.sin(theta))
+
+
+def rotated(D: FloatArray, seed: int) -> FloatArray:
+    """``Q D Qᵀ`` with a random orthogonal ``Q`` (poles and normality kept)."""
+    Q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=D.shape))
+    out: FloatArray = Q @ D @ Q.T
+    return out
+
+
+def block(s: complex) -> FloatArray:
+    return np.array([[s.real, s.imag], [-s.imag, s.real]])
+
+
+BOUNDARY_CASES = [
+    # (region, poles, part label): one pole (pair) exactly on a boundary, others inside.
+    (PoleRegion(damping=0.3), [sector_pair(2.0, 0.3)], "damping sector"),
+    (PoleRegion(damping=0.7), [sector_pair(5.0, 0.7), complex(-3.0, 1.0)], "damping sector"),
+    (PoleRegion(decay=0.5, damping=0.2), [sector_pair(9.0, 0.2), -1.0 + 0j], "damping sector"),
+    (PoleRegion(decay=1.0), [complex(-1.0, 3.0), -2.0 + 0j], "decay limit"),
+    (PoleRegion(frequency=4.0), [complex(-4.0 * 0.6, 4.0 * 0.8)], "frequency disk"),
+]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize(("region", "poles", "label"), BOUNDARY_CASES)
+def test_pole_on_the_boundary_is_not_certified_and_says_so(
+    region: PoleRegion, poles: list[complex], label: str, seed: int
+) -> None:
+    blocks = [block(z) if z.imag else np.array([[z.real]]) for z in poles]
+    A = rotated(sla.block_diag(*blocks), seed)
+    cert = certify(A, region)
+    assert cert.status == "not-certified", cert.message
+    assert cert.message.startswith("a pole lies on the region boundary (distance ")
+    assert f"to the {label}" in cert.message
+    assert cert.message.endswith("design for a slightly tighter region")
+    assert "Solver" not in cert.message and "solver" not in cert.message
+    found = re.search(r"\(distance (\S+) 1/s", cert.message)
+    assert found is not None
+    # On the boundary up to the rounding of cos/sin and of the rotation: ~1e-15 of |s|.
+    assert abs(float(found[1])) <= 1e-12 * max(abs(z) for z in poles)
+    # Never infeasible: the pole is not outside.
+    assert not certify_common(A[None], region).certified
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5, 0.8])
+def test_boundary_band_is_the_verification_tolerance(zeta: float) -> None:
+    """A normal 2×2 pair at distance ``d`` inside the sector edge: certified iff d > tol.
+
+    For ``[[x, y], [−y, x]]`` balancing changes nothing and ``‖A‖₂ = |s| = r``, so the
+    band of the status rule is ``LMI_TOLERANCE · r``; the eigenvector P is ``I`` with
+    relative margin exactly ``d / r``.
+    """
+    r = 3.0
+    region = PoleRegion(damping=zeta)
+    tol = LMI_TOLERANCE * r
+    outside_band = certify(block(sector_pair(r, zeta, 10.0 * tol)), region)
+    assert outside_band.status == "certified", outside_band.message
+    in_band = certify(block(sector_pair(r, zeta, 0.5 * tol)), region)
+    assert in_band.status == "not-certified"
+    assert in_band.message.startswith("a pole lies on the region boundary")
+
+
+def test_defective_matrix_certified_by_the_lyapunov_candidate() -> None:
+    """A Jordan block has no eigenvector basis; the Lyapunov P still certifies the decay."""
+    A = np.array([[-1.0, 1.0], [0.0, -1.0]])
+    cert = certify(A, PoleRegion(decay=0.5))
+    assert cert.status == "certified", cert.message
+    assert cert.method == "lyapunov"
+    assert_certificate_sound(A, cert, PoleRegion(decay=0.5))
+
+
+def test_defective_matrix_without_a_direct_certificate_points_to_the_sdp() -> None:
+    """A complex Jordan pair in a sector: neither candidate verifies, the SDP does."""
+    lam = complex(-1.0, 2.0)
+    J = sla.block_diag(block(lam), block(lam))
+    J[:2, 2:] = 4.0 * np.eye(2)
+    A = rotated(J, 3)
+    region = PoleRegion(damping=0.3)
+    assert region.margin(np.linalg.eigvals(A)) > 0.1  # well inside (construction check)
+    cert = certify(A, region)
+    assert cert.status == "not-certified"
+    assert "neither candidate P verifies" in cert.message
+    assert "certify_common" in cert.message
+    sdp = certify_common(A[None], region)
+    assert sdp.status == "certified", sdp.message
+    assert_certificate_sound(A, sdp, region)
+
+
+def test_large_matrices_use_the_scipy_lyapunov_solver() -> None:
+    """n = 10 > 8: the Lyapunov equation is solved by scipy, not the Kronecker system."""
+    rng = np.random.default_rng(7)
+    poles = [complex(-rng.uniform(1, 3), rng.uniform(0.1, 2.0)) for _ in range(5)]
+    A = real_block_matrix(poles, rng)
+    region = PoleRegion(decay=0.5)
+    cert = certify(A, region)
+    assert cert.status == "certified", cert.message
+    assert cert.method == "lyapunov"
+    assert_certificate_sound(A, cert, region)
+
+
+@settings(max_examples=30)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8), sigma=st.floats(0.0, 1.0))
+def test_batched_lyapunov_equals_scipy(seed: int, n: int, sigma: float) -> None:
+    rng = np.random.default_rng(seed)
+    poles = [complex(-sigma - rng.uniform(0.2, 5.0), 0.0) for _ in range(n)]
+    A = real_block_matrix(poles, rng)
+    ours = certificates._lyapunov_batch(A[None], sigma)[0]
+    ref = sla.solve_continuous_lyapunov(A + sigma * np.eye(n), -np.eye(n))
+    # Both backward-stable solvers of a well-conditioned equation (poles 0.2 inside,
+    # eigenvector condition number <= 4): agreement to ~1e-13 of ‖P‖; 1e-9 is safe.
+    np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-9 * float(np.abs(ref).max()))
+
+
+# ----------------------------------------------------------------- the reference machine
+def lqr_loops(speeds: FloatArray) -> FloatArray:
+    K, _, _ = lqr_design(REF, speeds)
+    sweep = linearize_sweep("sbw", speeds, REF)
+    out: FloatArray = sweep.A - sweep.B[:, :, [0]] @ K[:, None, :]
+    return out
+
+
+def emulation_loops(speeds: FloatArray, damping: FloatArray) -> FloatArray:
+    sweep = linearize_sweep("sbw", speeds, REF)
+    K = emulation_gains(REF, speeds, damping)
+    out: FloatArray = sweep.A - sweep.B[:, :, [0]] @ K[:, None, :]
+    return out
+
+
+def jacobi_max_eig(M: FloatArray) -> float:
+    """Largest eigenvalue of ``D^-1/2 M D^-1/2`` with ``D = |diag M|`` (a congruence)."""
+    d = np.sqrt(np.abs(np.diag(M)))
+    return float(np.linalg.eigvalsh(M / np.outer(d, d)).max())
+
+
+@pytest.mark.parametrize("region", [DEFAULT_REGION, PoleRegion(decay=0.5, frequency=600.0)])
+def test_reference_lqr_loops_are_certified(region: PoleRegion) -> None:
+    A = lqr_loops(SPEEDS)
+    batch = certify_batch(A, region)
+    assert len(batch) == SPEEDS.size
+    assert all(batch.certified), [
+        m for m, c in zip(batch.message, batch.certified, strict=True) if not c
+    ]
+    for k, cert in enumerate(batch):
+        P = cert.P
+        assert P is not None
+        np.testing.assert_array_equal(P, P.T)  # T P̃ T with power-of-two T, P̃ symmetric
+        # Original coordinates, Jacobi-scaled (the states span 1e-2 .. 1e4): definite
+        # and negative definite far above rounding (1e-9, the module's tolerances).
+        dP = np.sqrt(np.diag(P))
+        assert np.linalg.eigvalsh(P / np.outer(dP, dP)).min() > 1e-9
+        for part, (L, M) in characteristic(region).items():
+            assert jacobi_max_eig(kron_lmi(A[k], P, L, M)) < -1e-9, (SPEEDS[k], part)
+        for part, rel in balanced_residuals(cert, A[k]).items():
+            assert rel <= -0.5 * LMI_TOLERANCE, (SPEEDS[k], part, rel)
+
+
+def test_reference_optimal_damping_loops_are_on_the_boundary() -> None:
+    """``optimal-damping`` puts a pole within ~1e-9 of the region: never certified,
+    never infeasible, and the message says it is the boundary (not a solver error)."""
+    schedule = damping_schedule(REF, SPEEDS, DEFAULT_REGION)
+    assert schedule.feasible.all()
+    batch = certify_batch(emulation_loops(SPEEDS, schedule.damping), DEFAULT_REGION)
+    for speed, status, message in zip(SPEEDS, batch.status, batch.message, strict=True):
+        assert status == "not-certified", (speed, message)
+        assert message.startswith("a pole lies on the region boundary"), (speed, message)
+        assert "design for a slightly tighter region" in message
+    # Designed for a tighter region, the same law certifies for the default one.
+    tighter = damping_schedule(REF, SPEEDS, PoleRegion(decay=0.25, damping=0.25))
+    batch = certify_batch(emulation_loops(SPEEDS, tighter.damping), DEFAULT_REGION)
+    assert all(batch.certified), batch.message
+
+
+def test_reference_emulation_without_damping_is_infeasible() -> None:
+    speeds = np.array([10.0, 20.0, 30.0, 40.0])
+    A = emulation_loops(speeds, np.zeros(speeds.size))
+    assert (np.linalg.eigvals(A).real.max(axis=1) > 0).all()  # independently unstable
+    batch = certify_batch(A, PoleRegion())
+    assert batch.status == ("infeasible",) * 4
+    for k, cert in enumerate(batch):
+        assert "beyond the stability limit Re s = 0" in cert.message
+        assert_infeasible_message_names_the_worst_pole(A[k], cert, PoleRegion())
+
+
+# ----------------------------------------------------------------- agreement with the SDP
+@settings(max_examples=20)
+@given(case=inside_cases())
+def test_sdp_and_direct_certificates_agree_inside(
+    case: tuple[PoleRegion, list[complex], int],
+) -> None:
+    region, poles, seed = case
+    A = real_block_matrix(poles, np.random.default_rng(seed))
+    direct, sdp = certify(A, region), certify_common(A[None], region)
+    assert sdp.method == "sdp"
+    # Strictly inside by 5 % with cond(V) <= 4: both must certify (and each P is sound).
+    assert (direct.status, sdp.status) == ("certified", "certified"), (
+        direct.message,
+        sdp.message,
+    )
+    assert_certificate_sound(A, sdp, region)
+
+
+@settings(max_examples=10)
+@given(case=outside_cases())
+def test_sdp_and_direct_certificates_agree_outside(
+    case: tuple[str, PoleRegion, list[complex], int],
+) -> None:
+    _, region, poles, seed = case
+    A = real_block_matrix(poles, np.random.default_rng(seed))
+    assert certify(A, region).status == "infeasible"
+    assert certify_common(A[None], region).status == "infeasible"
+
+
+@pytest.mark.parametrize("speed", [1.0, 10.0, 25.0, 40.0])
+def test_sdp_and_direct_certificates_agree_on_the_reference_lqr(speed: float) -> None:
+    A = lqr_loops(np.array([speed]))[0]
+    assert certify(A, DEFAULT_REGION).certified
+    assert certify_common(A[None], DEFAULT_REGION).certified
+
+
+# ----------------------------------------------------------------- batches
+def assert_same_certificate(a: Certificate, b: Certificate) -> None:
+    """Every field but the wall time; arrays bit for bit (same LAPACK calls per matrix)."""
+    assert (a.status, a.method, a.message, a.solver_status) == (
+        b.status,
+        b.method,
+        b.message,
+        b.solver_status,
+    )
+    for name in ("P", "P_scaled", "scaling", "poles"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert dict(a.lmi_max_eig) == dict(b.lmi_max_eig)
+    assert dict(a.lmi_relative) == dict(b.lmi_relative)
+    assert a.P_min_eig == b.P_min_eig
+    assert a.pole_margin == b.pole_margin or (
+        math.isnan(a.pole_margin) and math.isnan(b.pole_margin)
+    )
+
+
+def test_batch_equals_single_on_reference_loops() -> None:
+    """LQR (certified), optimal damping (boundary) and d = 0 (infeasible) in one stack."""
+    speeds = np.arange(2.0, 40.0, 3.0)
+    schedule = damping_schedule(REF, speeds, DEFAULT_REGION)
+    A = np.concatenate(
+        [
+            lqr_loops(speeds),
+            emulation_loops(speeds, schedule.damping),
+            emulation_loops(speeds, np.zeros(speeds.size)),
+        ]
+    )
+    batch = certify_batch(A, DEFAULT_REGION)
+    assert set(batch.status) == {"certified", "not-certified", "infeasible"}
+    for k in range(A.shape[0]):
+        assert_same_certificate(batch[k], certify(A[k], DEFAULT_REGION))
+
+
+@settings(max_examples=25)
+@given(
+    region=regions(),
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 5),
+    count=st.integers(16, 24),
+)
+def test_batch_equals_single_on_random_stacks(
+    region: PoleRegion, seed: int, n: int, count: int
+) -> None:
+    """Random matrices (mixed statuses), with >= 16 of them the vectorised balancing runs."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(count, n, n)) * 10.0 ** rng.uniform(-2, 2, size=(count, n, n))
+    A -= np.eye(n) * rng.uniform(0.0, 30.0, size=(count, 1, 1))  # many stable, some not
+    batch = certify_batch(A, region)
+    assert len(batch) == count
+    for k in range(count):
+        assert_same_certificate(batch[k], certify(A[k], region))
+        if batch.status[k] == "certified":
+            assert_certificate_sound(A[k], batch[k], region)
+        if batch.status[k] == "infeasible":
+            assert not region.contains(np.linalg.eigvals(A[k]))
+
+
+def test_batch_result_is_an_immutable_sequence() -> None:
+    A = np.stack([np.diag([-1.0, -2.0]), np.diag([-1.0, 0.5]), np.diag([-0.5, -2.0])])
+    region = PoleRegion(decay=0.5)
+    batch = certify_batch(A, region)
+    assert isinstance(batch, CertificateBatch)
+    assert batch.status == ("certified", "infeasible", "not-certified")
+    np.testing.assert_array_equal(batch.certified, [True, False, False])
+    assert [c.status for c in batch] == list(batch.status)
+    assert batch[-1].status == "not-certified"
+    assert [c.status for c in batch[1:]] == ["infeasible", "not-certified"]
+    with pytest.raises(IndexError):
+        batch[3]
+    for arr in (batch.P, batch.P_scaled, batch.scaling, batch.poles, batch.pole_margin):
+        assert not arr.flags.writeable
+    assert batch[0].P is not None and not batch[0].P.flags.writeable
+    for cert in batch:
+        doc = cert.as_dict()
+        json.dumps(doc, allow_nan=False)
+        assert {"status", "solver_status", "message", "P", "method", "pole_margin"} <= set(doc)
+    assert batch[0].solve_time == pytest.approx(batch.solve_time / 3)
+    empty = certify_batch(np.zeros((0, 3, 3)), region)
+    assert len(empty) == 0 and list(empty) == [] and empty.certified.shape == (0,)
+
+
+# ----------------------------------------------------------------- balancing
+@settings(max_examples=40)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 6),
+    spread=st.floats(0.0, 12.0),
+    extreme=st.booleans(),
+)
+def test_balancing_equals_scipy_matrix_balance(
+    seed: int, n: int, spread: float, extreme: bool
+) -> None:
+    """The vectorised gebal scaling (>= 16 matrices) is scipy's, scaling and matrix."""
+    rng = np.random.default_rng(seed)
+    count = 20
+    A = rng.normal(size=(count, n, n)) * 10.0 ** rng.uniform(-spread, spread, (count, n, n))
+    A[rng.uniform(size=A.shape) < 0.2] = 0.0
+    if extreme:  # entries beyond 2^±300: these matrices go to scipy itself
+        A[0] *= 1e250
+        A[1] *= 1e-250
+    B, T = certificates._balance_batch(A)
+    for k in range(count):
+        Bk, (Tk, _) = sla.matrix_balance(A[k], permute=False, separate=True)
+        np.testing.assert_array_equal(T[k], Tk)
+        np.testing.assert_array_equal(B[k], Bk)
+        assert np.all(np.log2(T[k]) == np.round(np.log2(T[k])))  # powers of two
+
+
+# ----------------------------------------------------------------- import cost
+def test_importing_the_package_and_certifying_does_not_import_cvxpy() -> None:
+    code = (
+        "import sys, numpy as np, rwsteer.design as d; "
+        "c = d.certify(np.diag([-1.0, -2.0]), d.PoleRegion(decay=0.5)); "
+        "d.certify_batch(np.stack([np.eye(2) * -1.0] * 20), d.PoleRegion()); "
+        "print(c.status, 'cvxpy' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-X", "importtime", "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.split() == ["certified", "False"]
+    assert "cvxpy" not in out.stderr  # the -X importtime listing of every import
+
+
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    "A",
     [
-        ({"speed_interval": (20.0, 5.0)}, "v1 < v2"),
-        ({"speed_interval": (5.0, 5.0)}, "v1 < v2"),
-        ({"speed_interval": (-1.0, 5.0)}, "speed_interval"),
-        ({"speed_interval": (5.0,)}, "speed_interval"),
-        ({"cf_mismatch": 1.0}, "cf_mismatch"),
-        ({"cr_mismatch": -0.1}, "cr_mismatch"),
-        ({"cf_mismatch": True}, "cf_mismatch"),
-        ({"damping": -1.0}, "damping"),
-        ({"damping": None}, "exactly one"),
-        ({"schedule": ([5.0, 20.0], [1.0, 2.0])}, "exactly one"),
-        ({"damping": None, "schedule": ([6.0, 20.0], [1.0, 2.0])}, "outside the schedule"),
-        ({"damping": None, "schedule": ([5.0, 4.0, 20.0], [1.0, 1.0, 2.0])}, "increasing"),
-        ({"damping": None, "schedule": ([5.0, 20.0], [1.0])}, "same number"),
-        ({"damping": None, "schedule": ([5.0, 20.0], [1.0, -2.0])}, "damping\\[1\\]"),
-        ({"min_width": 0.0}, "min_width"),
-        ({"min_width": math.nan}, "min_width"),
-        ({"min_width": 1e-3}, "min_width"),
-        ({"region": "decay=0.1"}, "region"),
-        ({"convention": "sae"}, "convention"),
+        np.zeros((2, 3)),
+        np.zeros((2, 2, 3)),
+        np.zeros((2, 0, 0)),
+        np.full((2, 2, 2), np.nan),
+        np.ones((1, 1, 1)) * 1j,
+        "x",
     ],
 )
-def test_certify_robust_rejects_bad_input(kwargs: dict[str, object], match: str) -> None:
-    args: dict[str, object] = {
-        "speed_interval": (5.0, 20.0),
-        "damping": 2.0,
-        "region": PoleRegion(decay=0.1),
-    }
-    args.update(kwargs)
-    interval = args.pop("speed_interval")
-    with pytest.raises(ParameterError, match=match):
-        certify_robust(REF, interval, **args)  # type: ignore[arg-type]
+def test_certify_batch_rejects_bad_stacks(A: object) -> None:
+    with pytest.raises(ParameterError, match="A_cl"):
+        certify_batch(A, PoleRegion())  # type: ignore[arg-type]
 
 
-def test_certify_robust_rejects_bad_params() -> None:
-    with pytest.raises(ParameterError, match="Parameters"):
-        certify_robust(None, (5.0, 20.0), damping=2.0, region=PoleRegion())  # type: ignore[arg-type]
-
-
-def test_vertices_and_combinations_reject_bad_input() -> None:
-    with pytest.raises(ParameterError, match="increasing"):
-        combination_vertices((20.0, 5.0), (1.0, 2.0), (1.0, 2.0), (0.0, 1.0))
-    with pytest.raises(ParameterError, match="cf_bounds"):
-        combination_vertices((5.0, 20.0), (2.0, 1.0), (1.0, 2.0), (0.0, 1.0))
-    with pytest.raises(ParameterError, match="damping_bounds"):
-        combination_vertices((5.0, 20.0), (1.0, 2.0), (1.0, 2.0), (-1.0, 1.0))
-    aff = emulation_closed_loop_affine(REF)
-    with pytest.raises(ParameterError, match="combination"):
-        aff.matrices(np.zeros((2, 7)))
-    with pytest.raises(ParameterError, match="speed"):
-        aff.evaluate(0.0, REF.C_F, REF.C_R, 1.0)
+def test_certify_common_rejects_bad_input() -> None:
+    with pytest.raises(ParameterError, match="mats"):
+        certify_common(np.zeros((0, 2, 2)), PoleRegion())
+    with pytest.raises(ParameterError, match="mats"):
+        certify_common(np.eye(2), PoleRegion())
+    with pytest.raises(ParameterError, match="region"):
+        certify_common(np.eye(2)[None], None)  # type: ignore[arg-type]

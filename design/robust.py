@@ -1,66 +1,5 @@
-"""LMI pole-region certificates (Chilali & Gahinet) with cvxpy and Clarabel.
+"""Robust pole-region certificates of the emulation loop over speed and stiffness boxes.
 
-Theory
-------
-An *LMI region* is ``D = {s ∈ ℂ : f_D(s) = L + M s + Mᵀ s̄ ≺ 0}`` with real symmetric
-``L`` and real ``M``. Chilali and Gahinet's theorem: every eigenvalue of a real matrix
-``A`` lies in ``D`` if and only if there is a symmetric ``P ≻ 0`` with
-
-    ``M_D(A, P) = L ⊗ P + M ⊗ (A P) + Mᵀ ⊗ (A P)ᵀ ≺ 0``.
-
-(Sufficiency: for a left eigenvector ``v* A = s v*``, ``v* A P v = s v* P v`` and
-``v* P Aᵀ v = s̄ v* P v``, so the congruence with ``I ⊗ v`` gives
-``(v* P v) f_D(s) ≺ 0`` with ``v* P v > 0``, i.e. ``s ∈ D``. Necessity is Chilali and
-Gahinet's (IEEE TAC 1996, Theorem 2.2), which generalises Lyapunov's theorem, the case
-``f_D(s) = s + s̄``.) An intersection of LMI regions is the LMI region of the block-diagonal
-``f_D``, so a region given by several parts is certified by one *common* ``P``. The
-parts of a :class:`~rwsteer.design.PoleRegion`:
-
-* decay ``Re s < −σ``: ``L = 2σ``, ``M = 1``, so ``A P + P Aᵀ + 2σ P ≺ 0``;
-* damping sector of half-angle ``θ = arccos ζ`` about the negative real axis,
-  ``|Im s| cos θ < −Re s sin θ``: ``L = 0``, ``M = [[sin θ, cos θ], [−cos θ, sin θ]]``,
-  so ``[[sin θ (AP + PAᵀ), cos θ (AP − PAᵀ)], [cos θ (PAᵀ − AP), sin θ (AP + PAᵀ)]] ≺ 0``;
-* disk ``|s| < ω`` about 0: ``L = −ω I₂``, ``M = [[0, 1], [0, 0]]``, so
-  ``[[−ω P, A P], [P Aᵀ, −ω P]] ≺ 0``.
-
-The LMI regions are open, :class:`PoleRegion` is closed (except ``Re s < 0`` for
-``σ = 0``): a certificate proves the poles strictly inside, which implies
-:meth:`PoleRegion.contains`; a pole on the boundary is never certified. Because ``M_D(A, P)`` is
-affine in ``A`` for fixed ``P``, a common ``P`` for the vertices ``A_i`` of a polytope
-certifies every matrix of the polytope (quadratic D-stability; sufficient, not
-necessary).
-
-Numerics
---------
-* The matrices are balanced first by an exact power-of-two diagonal similarity
-  ``Ã = T⁻¹ A T`` (:func:`scipy.linalg.matrix_balance`, one ``T`` common to all vertices).
-  The certificate is solved and checked for ``Ã``; ``P = T P̃ T`` certifies ``A`` because
-  ``M_D(A, T P̃ T) = (I ⊗ T) M_D(Ã, P̃) (I ⊗ T)`` is a congruence.
-* Normalised feasibility form, no objective: ``P̃ ⪰ I`` and, for each part,
-  ``M_D(Ã_i, P̃) + μ (I ⊗ P̃) ⪯ 0`` with ``μ = SOLVER_MARGIN · ρ``, ``ρ = max_i ‖Ã_i‖₂ + σ``
-  (the disk in the form divided by ``ω``). This is the LMI of a region shrunk by a
-  small fixed margin; minimising a bound on ``‖P̃‖`` drives the LMIs onto that margin and
-  Clarabel then often stops at "AlmostSolved", the plain feasibility problem does not.
-* Each problem is built once per (state dimension, vertex count, active parts) with
-  ``cp.Parameter`` data (DPP) and re-solved, always with ``solver=cp.CLARABEL``.
-* Nothing is called certified on the solver's word. The status must be ``optimal``
-  (``optimal_inaccurate`` is not), ``P̃`` finite and symmetric to
-  ``SYMMETRY_TOLERANCE`` (relative), ``λ_min(P̃) > P_TOLERANCE · λ_max(P̃)``, every LMI
-  evaluated in numpy with the returned ``P̃`` must have
-  ``λ_max ≤ −LMI_TOLERANCE · scale`` (``scale = 2(‖Ã‖ + σ)‖P̃‖`` for the decay,
-  ``2‖Ã‖‖P̃‖`` for the sector, ``(ω + ‖Ã‖)‖P̃‖`` for the disk: the size of the terms, so
-  the margin is far above rounding), and the eigenvalues of the matrices must lie in the
-  region (:meth:`PoleRegion.contains`).
-* Clarabel can raise ``pyo3_runtime.PanicException`` (a :class:`BaseException`) and
-  cvxpy raises :class:`cvxpy.SolverError` for some numerical failures: both are caught
-  (``KeyboardInterrupt``, ``SystemExit`` and ``GeneratorExit`` propagate) and reported as
-  ``"not-certified"`` with the reason.
-* ``"infeasible"`` needs both a solver proof of infeasibility and a closed loop whose
-  poles are outside the region (for a single matrix: its own poles; for a robust piece:
-  a sampled true closed loop of the piece).
-
-Robust certificate of the emulation loop
-----------------------------------------
 The closed loop ``A_cl = A_sbw(v, C_F, C_R) − B_u K_emul(v, Ĉ_F, d)`` with the
 controller's ``Ĉ_F`` fixed at the nominal ``params.C_F`` is exactly affine in the
 combinations :data:`COMBINATIONS` ``z = (C_F/v, C_F/v², C_R/v, C_R/v², C_F, C_R, 1/v, d)``:
@@ -79,59 +18,57 @@ in the triangle of the chord and the two end tangents, with vertices ``(w₁, w�
 interval this gives ``2·2·3`` (``·2`` for a damping range) vertex matrices; a common
 ``P`` for them certifies every closed loop of the box. The speed interval is bisected
 where this fails (the triangle shrinks quadratically with the width).
+
+Each piece is certified with the common-``P`` SDP of
+:func:`rwsteer.design.certify_common` (cvxpy and Clarabel, imported on the first
+solve), with the same balancing, margins and independent verification (see
+:mod:`rwsteer.design.certificates`). ``"infeasible"`` needs a sampled true closed loop
+of the piece (9 speeds × 3 ``C_F`` × 3 ``C_R``, damping at its scheduled value) with
+poles outside the region, besides the solver's answer.
 """
 
 from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from types import MappingProxyType
-from typing import Any, Final, Literal, cast
+from typing import Any, Final
 
 import casadi as ca
-import cvxpy as cp
 import numpy as np
-import scipy.linalg as sla
-from cvxpy.atoms.affine.bmat import bmat as _cvx_bmat
 from numpy.typing import ArrayLike, NDArray
 
 from ..models.parameters import ParameterError, Parameters, validate_speed, validate_speeds
 from ..models.symbolic import check_convention, parameter_symbols, symbolic_system
+from .certificates import (
+    CertificateStatus,
+    _check_region,
+    _decide,
+    _finite_or_none,
+    _frozen,
+    _json_matrix,
+    _solve_common,
+    _unbalance,
+)
 from .emulation import emulation_gain_function
 from .regions import PoleRegion
 
 __all__ = [
     "COMBINATIONS",
-    "LMI_TOLERANCE",
-    "P_TOLERANCE",
-    "REGION_PARTS",
-    "SOLVER_MARGIN",
+    "MAX_PIECES",
     "AffineClosedLoop",
-    "Certificate",
-    "CertificateStatus",
     "IntervalCertificate",
     "RobustCertificate",
-    "certify",
     "certify_robust",
     "closed_loop_coefficient_function",
     "combination_vertices",
     "emulation_closed_loop_affine",
-    "region_lmi_matrices",
-    "region_lmi_residuals",
 ]
 
 FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
-
-CertificateStatus = Literal["certified", "not-certified", "infeasible"]
-"""Outcome of a certificate: proven, not proven (with the reason), or proven impossible."""
-
-REGION_PARTS: Final[tuple[str, ...]] = ("decay", "sector", "disk")
-"""Names of the LMI parts of a region, in the order they are reported."""
 
 COMBINATIONS: Final[tuple[str, ...]] = (
     "C_F/v",
@@ -145,462 +82,10 @@ COMBINATIONS: Final[tuple[str, ...]] = (
 )
 """Parameter combinations in which the emulation closed loop is exactly affine."""
 
-SOLVER_MARGIN: Final = 1e-6
-"""``μ / ρ``: the solved LMIs are ``M_D + μ (I ⊗ P) ⪯ 0`` with ``μ = SOLVER_MARGIN · ρ``."""
-
-LMI_TOLERANCE: Final = 1e-9
-"""Required relative margin: ``λ_max(M_D(A, P)) ≤ −LMI_TOLERANCE · scale`` (see module)."""
-
-P_TOLERANCE: Final = 1e-9
-"""Required ``λ_min(P) / λ_max(P)`` of the (balanced) certificate matrix."""
-
-SYMMETRY_TOLERANCE: Final = 1e-9
-"""Allowed ``‖P − Pᵀ‖₂ / ‖P‖₂`` of the solver's ``P`` before it is symmetrised."""
-
 MAX_PIECES: Final = 1024
 """Largest number of speed pieces a robust certificate may need (``width / min_width``)."""
 
 _SAMPLE_SPEEDS: Final = 9  # true closed loops sampled per piece: speeds × 3 C_F × 3 C_R
-_PASS_THROUGH: Final = (KeyboardInterrupt, SystemExit, GeneratorExit)
-_bmat: Any = _cvx_bmat  # cvxpy's block matrix (untyped)
-
-
-# ====================================================================== LMI matrices
-def _active_parts(region: PoleRegion) -> tuple[str, ...]:
-    parts = ["decay"]
-    if region.damping > 0.0:
-        parts.append("sector")
-    if math.isfinite(region.frequency):
-        parts.append("disk")
-    return tuple(parts)
-
-
-def _sym(M: FloatArray) -> FloatArray:
-    out: FloatArray = 0.5 * (M + M.T)
-    return out
-
-
-def _check_region(region: object) -> PoleRegion:
-    if not isinstance(region, PoleRegion):
-        raise ParameterError(
-            f"region = {region!r} is not allowed; allowed: a rwsteer PoleRegion instance"
-        )
-    return region
-
-
-def _check_square(A: object, name: str = "A") -> FloatArray:
-    if np.iscomplexobj(cast(Any, A)):
-        raise ParameterError(f"{name} is complex; allowed: a real matrix")
-    try:
-        arr = np.array(A, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} = {A!r} is not a real matrix") from None
-    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
-        raise ParameterError(
-            f"{name} has shape {arr.shape}; allowed: a non-empty square matrix (n, n)"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} has non-finite entries; allowed: finite real numbers")
-    return arr
-
-
-def region_lmi_matrices(A: ArrayLike, P: ArrayLike, region: PoleRegion) -> dict[str, FloatArray]:
-    """The Chilali–Gahinet matrices ``M_D(A, P)`` of each active part of a region.
-
-    Parameters
-    ----------
-    A
-        State matrix [1/s], shape ``(n, n)``.
-    P
-        Symmetric candidate matrix, shape ``(n, n)`` (symmetrised here).
-    region
-        Pole region; the sector part is present for ``damping > 0``, the disk for a
-        finite ``frequency``.
-
-    Returns
-    -------
-    dict
-        ``{"decay": (n, n), "sector": (2n, 2n), "disk": (2n, 2n)}`` (active parts only),
-        symmetric matrices; all negative definite iff ``P`` certifies the region.
-    """
-    region = _check_region(region)
-    A_ = _check_square(A, "A")
-    P_ = _sym(_check_square(P, "P"))
-    if P_.shape != A_.shape:
-        raise ParameterError(f"P has shape {P_.shape}; allowed: the shape of A, {A_.shape}")
-    AP = A_ @ P_
-    out = {"decay": _sym(AP + AP.T + 2.0 * region.decay * P_)}
-    if region.damping > 0.0:
-        s, c = math.sin(region.sector_angle), math.cos(region.sector_angle)
-        X, Y = AP + AP.T, AP - AP.T
-        out["sector"] = _sym(np.block([[s * X, c * Y], [-c * Y, s * X]]))
-    if math.isfinite(region.frequency):
-        w = region.frequency
-        out["disk"] = _sym(np.block([[-w * P_, AP], [AP.T, -w * P_]]))
-    return out
-
-
-def _lmi_scales(A: FloatArray, P: FloatArray, region: PoleRegion) -> dict[str, float]:
-    """Size of the terms of each LMI, the reference of the relative margin."""
-    nA, nP = float(np.linalg.norm(A, 2)), float(np.linalg.norm(P, 2))
-    tiny = float(np.finfo(float).tiny)
-    scales = {"decay": 2.0 * (nA + region.decay) * nP}
-    if region.damping > 0.0:
-        scales["sector"] = 2.0 * nA * nP
-    if math.isfinite(region.frequency):
-        scales["disk"] = (region.frequency + nA) * nP
-    return {k: max(v, tiny) for k, v in scales.items()}
-
-
-def region_lmi_residuals(
-    A: ArrayLike, P: ArrayLike, region: PoleRegion
-) -> tuple[dict[str, float], dict[str, float]]:
-    """Largest eigenvalue of each region LMI, absolute and relative to its scale.
-
-    Returns
-    -------
-    tuple of dict
-        ``(absolute, relative)``: ``λ_max(M_D)`` per part and ``λ_max(M_D) / scale`` (see
-        the module docstring); a part certifies when ``relative ≤ −LMI_TOLERANCE``.
-    """
-    mats = region_lmi_matrices(A, P, region)
-    scales = _lmi_scales(np.asarray(A, dtype=float), _sym(np.asarray(P, dtype=float)), region)
-    absolute = {k: float(np.linalg.eigvalsh(M)[-1]) for k, M in mats.items()}
-    relative = {k: absolute[k] / scales[k] for k in mats}
-    return absolute, relative
-
-
-# ====================================================================== cvxpy problem
-class _RegionProblem:
-    """``P ⪰ I`` and the shrunk region LMIs at ``k`` vertices, built once (DPP)."""
-
-    def __init__(self, n: int, k: int, parts: tuple[str, ...]) -> None:
-        self.n, self.k, self.parts = n, k, parts
-        eye = np.eye(n)
-        self.P = cp.Variable((n, n), symmetric=True, name="P")
-        self.mu = cp.Parameter(nonneg=True, name="mu")  # decay and sector margin [1/s]
-        self.mu_disk = cp.Parameter(nonneg=True, name="mu_disk")  # disk margin / ω
-        self.shifted = [cp.Parameter((n, n), name=f"A_sigma_{i}") for i in range(k)]
-        self.sin_a = [cp.Parameter((n, n), name=f"sinA_{i}") for i in range(k)]
-        self.cos_a = [cp.Parameter((n, n), name=f"cosA_{i}") for i in range(k)]
-        self.over_w = [cp.Parameter((n, n), name=f"A_over_w_{i}") for i in range(k)]
-        P = self.P
-        cons: list[Any] = [P >> eye]
-        for i in range(k):
-            X = self.shifted[i] @ P
-            cons.append(X + X.T + self.mu * P << 0)
-            if "sector" in parts:
-                S = self.sin_a[i] @ P
-                C = self.cos_a[i] @ P
-                diag = S + S.T + self.mu * P
-                cons.append(_bmat([[diag, C - C.T], [C.T - C, diag]]) << 0)
-            if "disk" in parts:
-                W = self.over_w[i] @ P
-                d = (self.mu_disk - 1.0) * P
-                cons.append(_bmat([[d, W], [W.T, d]]) << 0)
-        self.problem = cp.Problem(cp.Minimize(0), cons)
-        if not self.problem.is_dpp():  # pragma: no cover - structure fixed above
-            raise RuntimeError("the LMI problem is not DPP; it would be recompiled per solve")
-
-    def solve(self, scaled: FloatArray, region: PoleRegion) -> tuple[str, FloatArray | None, str]:
-        """Solve for the balanced vertices ``(k, n, n)``; returns ``(status, P, error)``."""
-        n = self.n
-        eye = np.eye(n)
-        rho = max(float(np.linalg.norm(A, 2)) for A in scaled) + region.decay
-        mu = SOLVER_MARGIN * rho
-        self.mu.value = mu
-        s, c = math.sin(region.sector_angle), math.cos(region.sector_angle)
-        w = region.frequency
-        self.mu_disk.value = mu / w if math.isfinite(w) else 0.0
-        for i, A in enumerate(scaled):
-            self.shifted[i].value = A + region.decay * eye
-            self.sin_a[i].value = s * A
-            self.cos_a[i].value = c * A
-            self.over_w[i].value = A / w if math.isfinite(w) else np.zeros((n, n))
-        status, error = _run_solver(self.problem)
-        value = self.P.value
-        P = None if value is None else np.asarray(value, dtype=float)
-        return status, P, error
-
-
-def _run_solver(problem: cp.Problem) -> tuple[str, str]:
-    """``problem.solve(solver=cp.CLARABEL)``; returns ``(status, error message)``."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": handled here
-            cast(Any, problem).solve(solver=cp.CLARABEL)
-    except _PASS_THROUGH:
-        raise
-    except cp.SolverError as exc:
-        return "solver_error", f"cvxpy SolverError: {exc}"
-    except BaseException as exc:  # Clarabel panics are BaseExceptions (pyo3 PanicException)
-        return "solver_panic", f"Clarabel raised {type(exc).__name__}: {exc}"
-    return str(problem.status), ""
-
-
-@lru_cache(maxsize=32)
-def _problem(n: int, k: int, parts: tuple[str, ...]) -> _RegionProblem:
-    return _RegionProblem(n, k, parts)
-
-
-def _balancing(mats: FloatArray) -> FloatArray:
-    """Power-of-two diagonal ``T`` (as a vector) balancing the stacked ``(k, n, n)``."""
-    envelope = np.max(np.abs(mats), axis=0)
-    _, (scale, _) = sla.matrix_balance(envelope, permute=False, separate=True)
-    out: FloatArray = np.asarray(scale, dtype=float)
-    return out
-
-
-# ====================================================================== verification
-@dataclass(frozen=True)
-class _Check:
-    ok: bool
-    reasons: tuple[str, ...]
-    P: FloatArray | None
-    P_min_eig: float | None
-    lmi_max_eig: dict[str, float]
-    lmi_relative: dict[str, float]
-
-
-def _verify(scaled: FloatArray, P: FloatArray | None, region: PoleRegion) -> _Check:
-    """Independent check of a candidate ``P`` for the balanced vertices ``(k, n, n)``."""
-    if P is None:
-        return _Check(False, ("the solver returned no P",), None, None, {}, {})
-    if not np.all(np.isfinite(P)):
-        return _Check(False, ("P has non-finite entries",), None, None, {}, {})
-    normP = float(np.linalg.norm(P, 2))
-    reasons: list[str] = []
-    asym = float(np.linalg.norm(P - P.T, 2)) / max(normP, float(np.finfo(float).tiny))
-    if asym > SYMMETRY_TOLERANCE:
-        reasons.append(f"P is not symmetric (relative asymmetry {asym:.3g})")
-    Ps = _sym(P)
-    ev = np.linalg.eigvalsh(Ps)
-    p_min = float(ev[0])
-    if not p_min > P_TOLERANCE * float(ev[-1]):
-        reasons.append(
-            f"P is not positive definite to the relative tolerance {P_TOLERANCE:g} "
-            f"(eigenvalues {ev[0]:.3g} .. {ev[-1]:.3g})"
-        )
-    worst_abs: dict[str, float] = {}
-    worst_rel: dict[str, float] = {}
-    for A in scaled:
-        absolute, relative = region_lmi_residuals(A, Ps, region)
-        for part in absolute:
-            worst_abs[part] = max(worst_abs.get(part, -math.inf), absolute[part])
-            worst_rel[part] = max(worst_rel.get(part, -math.inf), relative[part])
-    for part in (p for p in REGION_PARTS if p in worst_rel):
-        if not worst_rel[part] <= -LMI_TOLERANCE:
-            reasons.append(
-                f"{part} LMI not negative definite by the relative margin {LMI_TOLERANCE:g} "
-                f"(lambda_max / scale = {worst_rel[part]:.3g})"
-            )
-    poles = np.linalg.eigvals(scaled)
-    if not region.contains(poles):
-        reasons.append(f"vertex poles outside the region (margin {region.margin(poles):.3g} 1/s)")
-    return _Check(not reasons, tuple(reasons), Ps, p_min, worst_abs, worst_rel)
-
-
-def _frozen(a: ArrayLike | None) -> Any:
-    if a is None:
-        return None
-    arr = np.array(a, copy=True)
-    arr.flags.writeable = False
-    return arr
-
-
-def _json_matrix(M: FloatArray | None) -> list[list[float]] | None:
-    return None if M is None else [[float(x) for x in row] for row in M]
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
-# ====================================================================== single loop
-@dataclass(frozen=True, eq=False)
-class Certificate:
-    """Result of :func:`certify` for one closed-loop matrix.
-
-    Attributes
-    ----------
-    status : str
-        ``"certified"`` (a verified ``P`` exists), ``"not-certified"`` (no proof either
-        way; see ``message``) or ``"infeasible"`` (the solver proved the LMIs infeasible
-        and the poles are outside the region).
-    P : numpy.ndarray or None
-        Certificate in the coordinates of the given ``A``, shape ``(n, n)``, with
-        ``M_D(A, P) ≺ 0`` for every part when the status is ``"certified"``; otherwise the
-        solver's unverified candidate (kept for diagnosis) or ``None``.
-    P_min_eig : float or None
-        Smallest eigenvalue of the balanced ``P̃`` (``≥ 1`` up to solver tolerance).
-    lmi_max_eig : Mapping[str, float]
-        Largest eigenvalue of each part's LMI evaluated with ``P̃`` and ``Ã`` (balanced
-        coordinates; the units of ``A`` times those of ``P̃``).
-    solver_status : str
-        cvxpy status, or ``"solver_error"`` / ``"solver_panic"``.
-    message : str
-        Why the status was given.
-    region : PoleRegion
-        The region.
-    poles : numpy.ndarray
-        Eigenvalues of ``A`` [1/s], shape ``(n,)``.
-    pole_margin : float
-        Signed distance of the poles to the region boundary [1/s] (> 0 inside).
-    scaling : numpy.ndarray
-        Diagonal of the balancing ``T``: ``Ã = T⁻¹ A T``, ``P = T P̃ T``, shape ``(n,)``.
-    P_scaled : numpy.ndarray or None
-        The balanced certificate ``P̃``.
-    lmi_relative : Mapping[str, float]
-        ``λ_max / scale`` per part; certified parts are ``≤ −LMI_TOLERANCE``.
-    solve_time : float
-        Wall time of the solve and the checks [s].
-    """
-
-    status: CertificateStatus
-    P: FloatArray | None
-    P_min_eig: float | None
-    lmi_max_eig: Mapping[str, float]
-    solver_status: str
-    message: str
-    region: PoleRegion
-    poles: ComplexArray
-    pole_margin: float
-    scaling: FloatArray
-    P_scaled: FloatArray | None
-    lmi_relative: Mapping[str, float]
-    solve_time: float
-
-    @property
-    def certified(self) -> bool:
-        """True for a verified certificate."""
-        return self.status == "certified"
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (``P`` as nested lists, infinities as ``None``)."""
-        return {
-            "status": self.status,
-            "solver_status": self.solver_status,
-            "message": self.message,
-            "region": self.region.as_dict(),
-            "P": _json_matrix(self.P),
-            "P_min_eig": _finite_or_none(self.P_min_eig),
-            "lmi_max_eig": {k: float(v) for k, v in self.lmi_max_eig.items()},
-            "lmi_relative": {k: float(v) for k, v in self.lmi_relative.items()},
-            "pole_margin": _finite_or_none(self.pole_margin),
-            "solve_time": self.solve_time,
-        }
-
-
-def _decide(
-    solver_status: str,
-    error: str,
-    check: _Check | None,
-    outside: bool,
-    margin: float,
-    *,
-    robust: bool,
-) -> tuple[CertificateStatus, str]:
-    """Common status rule of single and robust certificates.
-
-    ``outside`` tells whether a pole is outside the region (:meth:`PoleRegion.contains`;
-    for a robust piece: a pole of a sampled true closed loop), which by itself rules out
-    any certificate; ``margin`` is their region margin [1/s], for the messages.
-    """
-    if robust:
-        where_out = f"a sampled true closed loop has poles outside the region ({margin:.3g} 1/s)"
-        inside_note = (
-            f"every sampled true closed loop is in the region (margin {margin:.3g} 1/s): "
-            "the common-P polytope relaxation is conservative here, or numerical trouble"
-        )
-    else:
-        where_out = f"the poles are outside the region ({margin:.3g} 1/s)"
-        inside_note = (
-            f"the poles are in the closed region (margin {margin:.3g} 1/s): a pole on or "
-            "next to the boundary cannot satisfy the strict LMI, or numerical trouble"
-        )
-    extra = f"; {where_out}" if outside else ""
-    if outside and margin < 0.0:
-        # Poles outside the region rule out every P (the LMI conditions are necessary),
-        # so this is a proof of infeasibility whatever the solver said.
-        said = f"solver error: {error}" if error else f"solver status {solver_status!r}"
-        return "infeasible", f"{where_out}, so no P exists ({said})"
-    if error:
-        return "not-certified", f"{error}{extra}"
-    if solver_status == "infeasible":
-        if outside:
-            return "infeasible", f"the solver proved the LMIs infeasible and {where_out}"
-        return "not-certified", f"the solver reports the LMIs infeasible although {inside_note}"
-    if solver_status != "optimal":
-        return "not-certified", f"solver status {solver_status!r} is not a proof{extra}"
-    assert check is not None
-    if not check.ok:
-        return "not-certified", "verification failed: " + "; ".join(check.reasons) + extra
-    if outside:  # pragma: no cover - verified LMIs imply the poles are inside
-        return "not-certified", f"verified LMIs but {where_out}: inconsistent"
-    return "certified", (
-        f"P verified: lambda_min(P) > {P_TOLERANCE:g} lambda_max(P), every LMI has "
-        f"lambda_max <= -{LMI_TOLERANCE:g} scale, the poles are in the region"
-    )
-
-
-def certify(A_cl: ArrayLike, region: PoleRegion) -> Certificate:
-    """Certify that every eigenvalue of one closed-loop matrix lies in a pole region.
-
-    Parameters
-    ----------
-    A_cl
-        Closed-loop state matrix [1/s], shape ``(n, n)``, real and finite.
-    region
-        Pole region (decay, damping sector, frequency disk).
-
-    Returns
-    -------
-    Certificate
-        ``"certified"`` only after the checks listed in the module docstring.
-
-    Raises
-    ------
-    ParameterError
-        ``A_cl`` is not a finite real square matrix or ``region`` is not a PoleRegion.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from rwsteer.design import PoleRegion, certify
-    >>> cert = certify(np.array([[-1.0, 2.0], [0.0, -3.0]]), PoleRegion(decay=0.5))
-    >>> cert.status
-    'certified'
-    """
-    region = _check_region(region)
-    A = _check_square(A_cl, "A_cl")
-    t0 = time.perf_counter()
-    poles = np.linalg.eigvals(A)
-    outside = not region.contains(poles)
-    scale = _balancing(A[None])
-    At = (A / scale[:, None]) * scale[None, :]
-    prob = _problem(A.shape[0], 1, _active_parts(region))
-    solver_status, Pt, error = prob.solve(At[None], region)
-    check = None if error else _verify(At[None], Pt, region)
-    status, message = _decide(
-        solver_status, error, check, outside, region.margin(poles), robust=False
-    )
-    P_s = check.P if check is not None and check.P is not None else None
-    P = None if P_s is None else (P_s * scale[:, None]) * scale[None, :]
-    return Certificate(
-        status=status,
-        P=_frozen(P),
-        P_min_eig=None if check is None else check.P_min_eig,
-        lmi_max_eig=MappingProxyType({} if check is None else dict(check.lmi_max_eig)),
-        solver_status=solver_status,
-        message=message,
-        region=region,
-        poles=_frozen(poles.astype(complex)),
-        pole_margin=region.margin(poles),
-        scaling=_frozen(scale),
-        P_scaled=_frozen(P_s),
-        lmi_relative=MappingProxyType({} if check is None else dict(check.lmi_relative)),
-        solve_time=time.perf_counter() - t0,
-    )
 
 
 # ====================================================================== affine closed loop
@@ -689,7 +174,7 @@ def closed_loop_coefficient_function(
     )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class AffineClosedLoop:
     """Emulation closed loop ``A_cl = A0 + Σ_k z_k M_k``, exact in the combinations.
 
@@ -852,7 +337,7 @@ def combination_vertices(
 
 
 # ====================================================================== robust certificate
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class IntervalCertificate:
     """Robust certificate of one speed piece of :func:`certify_robust`.
 
@@ -914,7 +399,7 @@ class IntervalCertificate:
         }
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class RobustCertificate:
     """Result of :func:`certify_robust`: the speed pieces and their certificates.
 
@@ -1037,7 +522,8 @@ class _Damping:
                 )
             self.fixed = d
             return
-        assert schedule is not None
+        if schedule is None:  # excluded above; narrows the type for mypy
+            raise ParameterError("give exactly one of damping=... or schedule=(speeds, d)")
         try:
             knots_in, values_in = schedule
         except (TypeError, ValueError):
@@ -1113,26 +599,22 @@ def _certify_piece(
     sample_margin = region.margin(sample_poles)
     outside = not region.contains(sample_poles)
     vertices = affine.matrices(combination_vertices((lo, hi), cf, cr, d_bounds))
-    scale = _balancing(vertices)
-    scaled = (vertices / scale[None, :, None]) * scale[None, None, :]
-    prob = _problem(4, scaled.shape[0], _active_parts(region))
-    solver_status, Pt, error = prob.solve(scaled, region)
-    check = None if error else _verify(scaled, Pt, region)
-    status, message = _decide(solver_status, error, check, outside, sample_margin, robust=True)
-    P_s = check.P if check is not None and check.P is not None else None
-    P = None if P_s is None else (P_s * scale[:, None]) * scale[None, :]
+    solution = _solve_common(vertices, region)
+    status, message = _decide(solution, outside, sample_margin, robust=True)
+    P_s = solution.P_scaled
+    P = None if P_s is None else _unbalance(P_s, solution.scaling)
     return IntervalCertificate(
         speed_interval=(lo, hi),
         status=status,
         damping_bounds=d_bounds,
-        n_vertices=int(scaled.shape[0]),
+        n_vertices=int(vertices.shape[0]),
         P=_frozen(P),
         P_scaled=_frozen(P_s),
-        scaling=_frozen(scale),
-        P_min_eig=None if check is None else check.P_min_eig,
-        lmi_max_eig=MappingProxyType({} if check is None else dict(check.lmi_max_eig)),
-        lmi_relative=MappingProxyType({} if check is None else dict(check.lmi_relative)),
-        solver_status=solver_status,
+        scaling=_frozen(solution.scaling),
+        P_min_eig=solution.P_min_eig,
+        lmi_max_eig=MappingProxyType(dict(solution.lmi_max_eig)),
+        lmi_relative=MappingProxyType(dict(solution.lmi_relative)),
+        solver_status=solution.solver_status,
         message=message,
         sample_margin=sample_margin,
         solve_time=time.perf_counter() - t0,
