@@ -192,13 +192,14 @@ def _matrix_or_none(M: FloatArray | None, k: int) -> Any:
 
 def result_json(result: DesignResult, params: Parameters, *, certify: bool) -> dict[str, Any]:
     """The JSON document of ``rwsteer design --json``."""
-    from .design import certify as certify_fn
+    from .design import certify_batch
 
     inside = result.in_region()
+    certs = certify_batch(result.A_cl, result.region) if certify else None
     rows = []
     for k, v in enumerate(result.speeds):
-        if certify:
-            cert = certify_fn(result.A_cl[k], result.region).as_dict()
+        if certs is not None:
+            cert = certs[k].as_dict()
         else:
             cert = {"status": "not-certified", "message": "certification skipped (--no-certify)"}
         row: dict[str, Any] = {
