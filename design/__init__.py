@@ -8,6 +8,7 @@ The certificate modules import cvxpy only inside the common-``P`` SDP
 
 from .certificates import (
     Certificate,
+    CertificateBatch,
     CertificateMethod,
     CertificateStatus,
     certify,
@@ -63,6 +64,7 @@ __all__ = [
     "FEEL_Q_SCALE",
     "BrysonMaxima",
     "Certificate",
+    "CertificateBatch",
     "CertificateMethod",
     "CertificateStatus",
     "DampingResult",
