@@ -62,9 +62,10 @@ the margin is the poles' distance to the boundary divided by ``cond(V)²``.
 ``(A + σI) P + P (A + σI)ᵀ = −I`` has the unique solution
 ``P = ∫₀^∞ e^{(A+σI)t} e^{(A+σI)ᵀt} dt ≻ 0``, which satisfies the decay LMI with
 the residual exactly ``−I``, diagonalisable ``A`` or not; the sector and disk LMIs hold
-for it only sometimes, which the verification decides. It is solved in batches as the
-``n² × n²`` Kronecker system ``(A_σ ⊗ I + I ⊗ A_σ) vec P = −vec I`` for ``n ≤ 8``,
-else by :func:`scipy.linalg.solve_continuous_lyapunov` point by point.
+for it only sometimes, which the verification decides. For ``n ≤ 8`` it is solved in
+batches as a linear system in the ``n(n+1)/2`` entries of the symmetric ``P`` (the
+batched Lyapunov solver of :mod:`rwsteer.design.lqr`), else by
+:func:`scipy.linalg.solve_continuous_lyapunov` matrix by matrix.
 
 *Which one.* The Lyapunov candidate is tried first on every matrix that steps 1 and 2
 of the status rule leave (poles inside with a margin, so the equation is regular); the
@@ -149,6 +150,7 @@ import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from ..models.parameters import ParameterError
+from .lqr import _lyapunov as _lyapunov_stack
 from .regions import PoleRegion
 
 __all__ = [
@@ -197,7 +199,7 @@ _EIG_BACKWARD: Final = 10.0 * float(np.finfo(float).eps)
 """Backward error of the eigenvalue solver per unit of ``n ‖Ã‖₂`` (LAPACK ``geev``)."""
 
 _KRONECKER_MAX_N: Final = 8
-"""Largest state dimension whose Lyapunov equation is solved as a batched Kronecker system."""
+"""Largest state dimension whose Lyapunov equations are solved as one batched linear system."""
 
 _TINY: Final = float(np.finfo(float).tiny)
 _POW2: Final = np.ldexp(1.0, np.arange(-1074, 1024))
@@ -824,32 +826,24 @@ def _worst(values: dict[str, FloatArray], k: int) -> tuple[str, int]:
 
 
 def _lyapunov_batch(scaled: FloatArray, sigma: float) -> FloatArray:
-    """Solutions of ``(Ã + σI) P + P (Ã + σI)ᵀ = −I``, stack ``(N, n, n)`` (NaN if singular)."""
+    """Solutions of ``(Ã + σI) P + P (Ã + σI)ᵀ = −I``, stack ``(N, n, n)`` (NaN if singular).
+
+    For ``n ≤ _KRONECKER_MAX_N`` the batched solver of the LQR module on the
+    ``n(n+1)/2`` independent entries (``rwsteer.design.lqr``), else
+    :func:`scipy.linalg.solve_continuous_lyapunov` matrix by matrix.
+    """
     N, n, _ = scaled.shape
-    out = np.full(scaled.shape, np.nan)
-    if N == 0:
-        return out
     eye = np.eye(n)
     B = scaled + sigma * eye
-    if n > _KRONECKER_MAX_N:
-        for k in range(N):
-            try:
-                out[k] = sla.solve_continuous_lyapunov(B[k], -eye)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
-        return out
-    # Row-major vec: vec(B P) = (B ⊗ I) vec P, vec(P Bᵀ) = (I ⊗ B) vec P.
-    op = np.einsum("nik,jl->nijkl", B, eye) + np.einsum("ik,njl->nijkl", eye, B)
-    op = op.reshape(N, n * n, n * n)
-    rhs = np.broadcast_to(-eye.reshape(1, n * n, 1), (N, n * n, 1))
-    try:
-        return np.linalg.solve(op, rhs).reshape(N, n, n)
-    except np.linalg.LinAlgError:
-        pass
-    for k in range(N):  # some operator is singular: solve the others one by one
+    if n <= _KRONECKER_MAX_N:
+        # Acᵀ X + X Ac = C with Ac = Bᵀ is B X + X Bᵀ = C.
+        X, _ = _lyapunov_stack(np.swapaxes(B, -1, -2), np.broadcast_to(-eye, B.shape))
+        return X
+    out = np.full(scaled.shape, np.nan)
+    for k in range(N):
         try:
-            out[k] = np.linalg.solve(op[k], rhs[k]).reshape(n, n)
-        except np.linalg.LinAlgError:
+            out[k] = sla.solve_continuous_lyapunov(B[k], -eye)
+        except (np.linalg.LinAlgError, ValueError):
             continue
     return out
 

@@ -553,7 +553,7 @@ def test_defective_matrix_without_a_direct_certificate_points_to_the_sdp() -> No
 
 
 def test_large_matrices_use_the_scipy_lyapunov_solver() -> None:
-    """n = 10 > 8: the Lyapunov equation is solved by scipy, not the Kronecker system."""
+    """n = 10 > 8: the Lyapunov equation is solved by scipy, not the batched system."""
     rng = np.random.default_rng(7)
     poles = [complex(-rng.uniform(1, 3), rng.uniform(0.1, 2.0)) for _ in range(5)]
     A = real_block_matrix(poles, rng)
