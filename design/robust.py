@@ -22,9 +22,11 @@ where this fails (the triangle shrinks quadratically with the width).
 Each piece is certified with the common-``P`` SDP of
 :func:`rwsteer.design.certify_common` (cvxpy and Clarabel, imported on the first
 solve), with the same balancing, margins and independent verification (see
-:mod:`rwsteer.design.certificates`). ``"infeasible"`` needs a sampled true closed loop
-of the piece (9 speeds × 3 ``C_F`` × 3 ``C_R``, damping at its scheduled value) with
-poles outside the region, besides the solver's answer.
+:mod:`rwsteer.design.certificates`). A piece is ``"infeasible"`` when a sampled true
+closed loop of it (9 speeds × 3 ``C_F`` × 3 ``C_R``, damping at its scheduled value) has
+poles outside the region: the region LMIs are necessary conditions, so no ``P`` exists,
+whatever the solver says. Vertex matrices outside the region only rule out a common
+``P`` (the relaxation is conservative), so they give ``"not-certified"``.
 """
 
 from __future__ import annotations
@@ -346,8 +348,8 @@ class IntervalCertificate:
     speed_interval : tuple of float
         ``(v_lo, v_hi)`` [m/s].
     status : str
-        ``"certified"``, ``"not-certified"`` or ``"infeasible"`` (solver proof *and* a
-        sampled true closed loop of the piece with poles outside the region).
+        ``"certified"``, ``"not-certified"`` or ``"infeasible"`` (a sampled true closed
+        loop of the piece has poles outside the region).
     damping_bounds : tuple of float
         Range of the synthetic damping on the piece [N m s/rad].
     n_vertices : int
