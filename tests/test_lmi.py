@@ -457,7 +457,70 @@ def test_random_matrices_2_to_6_with_poles_inside_are_certified(
         # The module claims <= -1e-9; an independent evaluation differs by rounding of
         # order 1e-15 relative, so half the claim is a safe bound.
         assert rel <= -0.5 * LMI_TOLERANCE, (part, rel)
+        # The same quantity, evaluated with numpy.kron instead of the module's blocks
+        # (and ‖Ã‖₂ by SVD): equal up to rounding, ~1e-15 of the scale.
         assert rel == pytest.approx(cert.lmi_relative[part], rel=1e-6, abs=1e-13)
+
+
+def part_slacks(poles: NDArray[np.complex128], region: PoleRegion) -> dict[str, float]:
+    """Smallest slack of the poles to each active part [1/s], from the region's geometry."""
+    x, y = poles.real, np.abs(poles.imag)
+    out = {"decay": float((-x - region.decay).min())}
+    if region.damping > 0:
+        th = math.acos(region.damping)
+        out["sector"] = float((-(x * math.sin(th) + y * math.cos(th))).min())
+    if math.isfinite(region.frequency):
+        out["disk"] = float((region.frequency - np.abs(poles)).min())
+    return out
+
+
+@settings(max_examples=60)
+@given(case=inside_cases())
+def test_eigenvector_p_has_the_margin_of_the_derivation(
+    case: tuple[PoleRegion, list[complex], int],
+) -> None:
+    """``P = Re(V Vᴴ)`` from numpy's own eigenvectors: ``λ_max(M_D) ≤ −c s σ_min(V)²``.
+
+    The congruence of the module docstring with ``c = 2, 2, 1`` (decay, sector, disk)
+    and ``s`` the smallest slack; checked without any rwsteer code but the region.
+    """
+    region, poles, seed = case
+    A = real_block_matrix(poles, np.random.default_rng(seed))
+    lam, V = np.linalg.eig(A)
+    P = (V @ V.conj().T).real
+    # V Vᴴ is real up to rounding (conjugate eigenvectors of conjugate poles).
+    assert np.abs((V @ V.conj().T).imag).max() <= 1e-13 * np.abs(P).max()
+    P = 0.5 * (P + P.T)
+    sigma_min2 = float(np.linalg.svd(V, compute_uv=False)[-1]) ** 2
+    factor = {"decay": 2.0, "sector": 2.0, "disk": 1.0}
+    slack = part_slacks(lam, region)
+    omega = region.frequency if math.isfinite(region.frequency) else 0.0
+    # Rounding of the products A P and of eigvalsh: a few eps of the terms' size.
+    rounding = (
+        1e-12 * (float(np.linalg.norm(A, 2)) + region.decay + omega) * float(np.linalg.norm(P, 2))
+    )
+    for part, (L, M) in characteristic(region).items():
+        top = float(np.linalg.eigvalsh(kron_lmi(A, P, L, M))[-1])
+        bound = -factor[part] * slack[part] * sigma_min2
+        assert bound < 0.0
+        assert top <= bound + rounding, (part, top, bound)
+
+
+def test_eigenvector_candidate_when_the_lyapunov_p_misses_the_sector() -> None:
+    """Two pairs deep in a narrow sector, ill-conditioned eigenvectors: the Lyapunov P
+    (recomputed here with scipy in the certificate's balanced coordinates) violates the
+    sector LMI, so the certificate falls back to ``Re(V Vᴴ)``."""
+    region = PoleRegion(decay=1.0, damping=0.9)
+    poles = [complex(-13.0, 4.0), complex(-14.0, 2.5)]
+    A = real_block_matrix(poles, np.random.default_rng(5), gains=(0.2, 5.0))
+    cert = certify(A, region)
+    assert (cert.status, cert.method) == ("certified", "eigenvector"), cert.message
+    assert_certificate_sound(A, cert, region)
+    T = cert.scaling
+    At = (A / T[:, None]) * T[None, :]
+    P_lyap = sla.solve_continuous_lyapunov(At + region.decay * np.eye(4), -np.eye(4))
+    L, M = characteristic(region)["sector"]
+    assert float(np.linalg.eigvalsh(kron_lmi(At, P_lyap, L, M))[-1]) > 0.0
 
 
 def sector_pair(r: float, zeta: float, offset: float = 0.0) -> complex:
