@@ -299,6 +299,33 @@ def _lmi_matrices_batch(A: FloatArray, P: FloatArray, region: PoleRegion) -> dic
     return out
 
 
+def _lmi_max_eigs(A: FloatArray, P: FloatArray, region: PoleRegion) -> dict[str, FloatArray]:
+    """``λ_max(M_D(A_k, P_k))`` of each active part, ``(N,)`` each, for stacks ``(N, n, n)``.
+
+    The decay and disk matrices of :func:`_lmi_matrices_batch` are passed to
+    ``eigvalsh`` as they are. The real ``2n × 2n`` sector matrix
+    ``[[sin θ X, cos θ Y], [−cos θ Y, sin θ X]]`` (``X = AP + PAᵀ`` symmetric,
+    ``Y = AP − PAᵀ`` skew) is the real form of the Hermitian ``H = sin θ X − i cos θ Y``:
+    it is unitarily similar to ``diag(H, H̄)``, so it has the eigenvalues of ``H``, each
+    twice, and the ``n × n`` complex problem gives the same ``λ_max`` for less work.
+    """
+    if A.shape[0] == 0:
+        return {part: np.zeros(0) for part in _active_parts(region)}
+    AP = A @ P
+    APt = np.swapaxes(AP, -1, -2)
+    X, Y = AP + APt, AP - APt  # exactly symmetric and exactly skew in floating point
+    out = {"decay": np.linalg.eigvalsh(X + 2.0 * region.decay * P)[:, -1]}
+    if region.damping > 0.0:
+        s, c = math.sin(region.sector_angle), math.cos(region.sector_angle)
+        out["sector"] = np.linalg.eigvalsh(s * X - 1j * c * Y)[:, -1]
+    if math.isfinite(region.frequency):
+        w = region.frequency
+        top = np.concatenate([-w * P, AP], axis=-1)
+        bottom = np.concatenate([APt, -w * P], axis=-1)
+        out["disk"] = np.linalg.eigvalsh(_sym(np.concatenate([top, bottom], axis=-2)))[:, -1]
+    return {part: np.asarray(top, dtype=float) for part, top in out.items()}
+
+
 def _scale_factors(norm_A: FloatArray, region: PoleRegion) -> dict[str, FloatArray]:
     """``scale / ‖P‖₂`` of each active part (the size of the LMI terms per unit ``P``)."""
     out = {"decay": 2.0 * (norm_A + region.decay)}
@@ -442,7 +469,10 @@ def _balance_batch(A: FloatArray) -> tuple[FloatArray, FloatArray]:
     if idx.size:
         B[idx], scale[idx] = _balance_fast(A[idx])
     for k in np.flatnonzero(~safe):
-        B[k], (scale[k], _) = sla.matrix_balance(A[k], permute=False, separate=True)
+        # scipy casts the (unused) permutation vector to int, which warns for scalings
+        # beyond the int range; the scalings themselves are exact.
+        with np.errstate(invalid="ignore"):
+            B[k], (scale[k], _) = sla.matrix_balance(A[k], permute=False, separate=True)
     return B, scale
 
 
@@ -521,8 +551,7 @@ def _verify_batch(
     absolute: dict[str, FloatArray] = {}
     relative: dict[str, FloatArray] = {}
     worst = np.full(N, -np.inf)
-    for part, M in _lmi_matrices_batch(scaled, Ps, region).items():
-        top = np.asarray(np.linalg.eigvalsh(M)[:, -1], dtype=float) if N else np.zeros(0)
+    for part, top in _lmi_max_eigs(scaled, Ps, region).items():
         absolute[part] = top
         relative[part] = top / np.maximum(factors[part] * norm_P, _TINY)
         worst = np.maximum(worst, relative[part])

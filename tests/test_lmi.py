@@ -851,7 +851,8 @@ def test_balancing_equals_scipy_matrix_balance(
         A[1] *= 1e-250
     B, T = certificates._balance_batch(A)
     for k in range(count):
-        Bk, (Tk, _) = sla.matrix_balance(A[k], permute=False, separate=True)
+        with np.errstate(invalid="ignore"):  # scipy's int cast of the unused permutation
+            Bk, (Tk, _) = sla.matrix_balance(A[k], permute=False, separate=True)
         np.testing.assert_array_equal(T[k], Tk)
         np.testing.assert_array_equal(B[k], Bk)
         assert np.all(np.log2(T[k]) == np.round(np.log2(T[k])))  # powers of two
