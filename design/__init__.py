@@ -2,12 +2,19 @@
 
 The public API is flat: ``from rwsteer.design import emulation_gain, PoleRegion``.
 
-The LMI certificate names (``certify``, ``certify_robust``, ...) are imported on first
-use, so that importing the package does not pay for importing cvxpy.
+The certificate modules import cvxpy only inside the common-``P`` SDP
+(``certify_common``, ``certify_robust``), so importing the package does not pay for it.
 """
 
-from typing import TYPE_CHECKING, Any
-
+from .certificates import (
+    Certificate,
+    CertificateBatch,
+    CertificateMethod,
+    CertificateStatus,
+    certify,
+    certify_batch,
+    certify_common,
+)
 from .damping import (
     DEFAULT_DAMPING_RANGE,
     DampingResult,
@@ -52,7 +59,13 @@ from .methods import (
 from .regions import DEFAULT_REGION, PoleRegion, parse_region
 
 # After .lqr: the function lqr (not the submodule of the same name) is rwsteer.design.lqr.
-from .riccati import LqrBatchInfo, RiccatiError, lqr, lqr_batch
+from .riccati import LqrBatchInfo, RiccatiError, lqr, lqr_batch, lyapunov_batch
+from .robust import (
+    IntervalCertificate,
+    RobustCertificate,
+    certify_robust,
+    emulation_closed_loop_affine,
+)
 
 __all__ = [
     "DEFAULT_DAMPING_RANGE",
@@ -63,6 +76,8 @@ __all__ = [
     "REGISTRY",
     "BrysonMaxima",
     "Certificate",
+    "CertificateBatch",
+    "CertificateMethod",
     "CertificateStatus",
     "DampingResult",
     "DampingSchedule",
@@ -79,6 +94,8 @@ __all__ = [
     "back_emf_damping",
     "bryson_weights",
     "certify",
+    "certify_batch",
+    "certify_common",
     "certify_robust",
     "check_method",
     "check_prefix",
@@ -98,37 +115,7 @@ __all__ = [
     "lqr",
     "lqr_batch",
     "lqr_design",
+    "lyapunov_batch",
     "optimal_damping",
     "parse_region",
 ]
-
-_LAZY_LMI = frozenset(
-    {
-        "Certificate",
-        "CertificateStatus",
-        "IntervalCertificate",
-        "RobustCertificate",
-        "certify",
-        "certify_robust",
-        "emulation_closed_loop_affine",
-    }
-)
-
-if TYPE_CHECKING:
-    from .lmi import (
-        Certificate,
-        CertificateStatus,
-        IntervalCertificate,
-        RobustCertificate,
-        certify,
-        certify_robust,
-        emulation_closed_loop_affine,
-    )
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY_LMI:
-        from . import lmi
-
-        return getattr(lmi, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -38,7 +38,7 @@ from .lqr import FEEL_Q_SCALE, bryson_weights, feel_lqr_design, feel_lqr_weights
 from .regions import DEFAULT_REGION, PoleRegion
 
 if TYPE_CHECKING:
-    from .certificates import Certificate
+    from .certificates import CertificateBatch
 
 __all__ = [
     "METHODS",
@@ -442,12 +442,13 @@ class DesignResult:
             name=f"{self.method}@{float(self.speeds[k]):g}m/s",
         )
 
-    def certificates(self) -> tuple[Certificate, ...]:
-        """A pole-region certificate of each closed loop (no SDP; see
-        :func:`rwsteer.design.certify_batch`)."""
+    def certificates(self) -> CertificateBatch:
+        """A pole-region certificate of each closed loop, one batch (no SDP; see
+        :func:`rwsteer.design.certify_batch`); ``[k]`` is the certificate at
+        ``speeds[k]``."""
         from .certificates import certify_batch
 
-        return tuple(certify_batch(self.A_cl, self.region))
+        return certify_batch(self.A_cl, self.region)
 
     def summary(self) -> list[dict[str, Any]]:
         """One row per speed: speed, damping, in region, abscissa, least damping ratio."""
@@ -469,7 +470,7 @@ class DesignResult:
     def to_json(self, *, certify: bool = True) -> dict[str, Any]:
         """The JSON document of ``rwsteer design --json`` (``certify=False`` skips the
         certificates and says so in each row)."""
-        certs: tuple[Any, ...] | None = self.certificates() if certify else None
+        certs = self.certificates() if certify else None
         skipped = {"status": "not-certified", "message": "certification skipped (--no-certify)"}
         # whole stacks to nested lists in one call each (the per-row work is then cheap)
         K = clean_gains(self.K).tolist()

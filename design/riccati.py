@@ -76,6 +76,7 @@ __all__ = [
     "RiccatiError",
     "lqr",
     "lqr_batch",
+    "lyapunov_batch",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -433,7 +434,7 @@ def _single_input_solution(
         Kt[failed] = 0.0
         Ac = At - b[:, :, None] * Kt[:, None, :]
         W = Qt + r[:, None, None] * (Kt[:, :, None] * Kt[:, None, :])
-        S, singular = _lyapunov(Ac, -W)
+        S, singular = lyapunov_batch(Ac, -W)
         failed |= singular | ~np.all(np.isfinite(S), axis=(-2, -1))
     S[failed] = 0.0
     return S, failed
@@ -499,8 +500,12 @@ def _lyapunov_pattern(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], Float
     return pair, np.stack([iu, ju]), pattern.reshape(n * n, ns * ns)
 
 
-def _lyapunov(Ac: FloatArray, C: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+def lyapunov_batch(Ac: FloatArray, C: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Symmetric solutions ``X`` of ``Acᵀ X + X Ac = C`` for symmetric ``C``, ``(M, n, n)``.
+
+    The batched Lyapunov kernel of the Newton–Kleinman steps and of the pole-region
+    certificates (:func:`rwsteer.design.certify_batch`); the per-matrix oracle is
+    :func:`scipy.linalg.solve_continuous_lyapunov`.
 
     The operator maps symmetric matrices to symmetric ones and is invertible when no
     two eigenvalues of ``Ac`` add up to zero (in particular when ``Ac`` is stable), so
@@ -541,7 +546,7 @@ def _newton_step(
     idx = np.flatnonzero(active)
     a, b, q, r, nn, s = A[idx], B[idx], Q[idx], R[idx], N[idx], S[idx]
     res, _, K = _residual(a, b, q, r, nn, s)
-    d, singular = _lyapunov(a - b @ K, -res)
+    d, singular = lyapunov_batch(a - b @ K, -res)
     out = S.copy()
     out[idx] = np.where(singular[:, None, None], s, s + d)
     return out
