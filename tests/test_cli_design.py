@@ -36,7 +36,9 @@ from rwsteer.models import Parameters, linearize, linearize_sweep
 FloatArray = NDArray[np.float64]
 REF = Parameters.reference()
 METHODS = ("emulation", "optimal-damping", "lqr", "feel-lqr")
-TOP_KEYS = {"method", "states", "input", "parameters", "region", "results"}
+# The schema of the issue, plus "options" (the design options used, defaults resolved),
+# which the one design entry point added.
+TOP_KEYS = {"method", "states", "input", "parameters", "region", "results", "options"}
 ROW_KEYS = {
     "speed",
     "K",
@@ -418,7 +420,7 @@ def test_unstable_emulation_loop_is_never_certified(capsys: pytest.CaptureFixtur
     assert np.linalg.eigvals(A_cl).real.max() > 0.0  # independently unstable
     base = ("--method", "emulation", "--speed", "20", "--damping", "0")
     # Plain stability: the solver proves the Lyapunov LMI infeasible.
-    doc = design_json(capsys, *base, "--region", "decay=0")
+    doc = design_json(capsys, *base, "--region", "decay=0,damping=0")
     row = doc["results"][0]
     assert row["damping"] == 0.0 and row["in_region"] is False
     assert row["certificate"]["status"] == "infeasible"
@@ -550,7 +552,7 @@ def sampled_true_closed_loops(
 
 
 def test_certify_fixed_damping(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["certify", "--speeds", "5:20:1", "--damping", "2", "--region", "decay=0.1"]
+    argv = ["certify", "--speeds", "5:20:1", "--damping", "2", "--region", "decay=0.1,damping=0"]
     code, out, err = run(capsys, *argv)
     assert code == 0, err
     lines = out.splitlines()
@@ -601,12 +603,12 @@ def test_certify_infeasible_design_exits_1(capsys: pytest.CaptureFixture[str]) -
     # d = 0 misses the decay limit at every speed: one piece (min width 8 > 15/2 m/s),
     # so one solve.
     argv = ["certify", "--speeds", "5:20:1", "--damping", "0", "--min-width", "8"]
-    code, out, err = run(capsys, *argv, "--region", "decay=0.1")
+    code, out, err = run(capsys, *argv, "--region", "decay=0.1,damping=0")
     assert code == 1 and err == ""
     rows = [ln.split() for ln in out.splitlines()[2:]]
     assert len(rows) == 1 and rows[0][2] in ("infeasible", "not-certified")
     assert rows[0][2] == "infeasible"
-    code, out, _ = run(capsys, *argv, "--region", "decay=0.1", "--json")
+    code, out, _ = run(capsys, *argv, "--region", "decay=0.1,damping=0", "--json")
     assert code == 1
     cert = json.loads(out)["certificate"]
     assert cert["status"] == "infeasible" and cert["n_solves"] == 1
@@ -622,7 +624,7 @@ def test_certify_infeasible_design_exits_1(capsys: pytest.CaptureFixture[str]) -
 def test_certify_reports_the_failing_sub_intervals(capsys: pytest.CaptureFixture[str]) -> None:
     # Damping 0.15 stabilises the nominal loop at low speed only (d_stable(10) ≈ 0.089,
     # d_stable(20) ≈ 0.19): the high-speed end is not certified, exit status 1.
-    argv = ["certify", "--speeds", "5:20:1", "--damping", "0.15", "--region", "decay=0"]
+    argv = ["certify", "--speeds", "5:20:1", "--damping", "0.15", "--region", "decay=0,damping=0"]
     code, out, _ = run(capsys, *argv, "--min-width", "3", "--json")
     assert code == 1
     cert = json.loads(out)["certificate"]

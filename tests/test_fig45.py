@@ -515,7 +515,16 @@ def test_cli_fig4(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_cli_fig4_speed_and_region(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "fig4"
-    argv = ["reproduce", "fig4", "--out", str(out), "--speed", "15", "--region", "decay=0.1"]
+    argv = [
+        "reproduce",
+        "fig4",
+        "--out",
+        str(out),
+        "--speed",
+        "15",
+        "--region",
+        "decay=0.1,damping=0",
+    ]
     assert main(argv) == 0
     stdout = capsys.readouterr().out
     assert "Re s <= -0.1" in stdout

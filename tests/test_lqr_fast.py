@@ -52,11 +52,11 @@ from rwsteer.design.riccati import (
     _SPECTRAL_RTOL,
     LqrBatchInfo,
     _lqr_batch_impl,
-    _lyapunov,
     _residual,
     _single_input_solution,
     _validate,
     lqr_batch,
+    lyapunov_batch,
 )
 from rwsteer.models import ParameterError, Parameters, linearize_sweep
 
@@ -291,7 +291,7 @@ def test_lyapunov_solver_matches_scipy() -> None:
         Ac = X - shift[:, None, None] * np.eye(n)
         W = rng.standard_normal((M, n, n))
         C = W @ np.swapaxes(W, -1, -2)
-        sol, singular = _lyapunov(Ac, C)
+        sol, singular = lyapunov_batch(Ac, C)
         assert not singular.any()
         for k in range(M):
             ref = scipy.linalg.solve_continuous_lyapunov(Ac[k].T, C[k])
@@ -305,7 +305,7 @@ def test_lyapunov_solver_flags_singular_operator() -> None:
     (NaN) and the others of the stack are still solved."""
     good = np.array([[-1.0, 2.0], [0.0, -3.0]])
     bad = np.diag([1.0, -1.0])
-    sol, singular = _lyapunov(np.stack([good, bad, good]), np.stack([np.eye(2)] * 3))
+    sol, singular = lyapunov_batch(np.stack([good, bad, good]), np.stack([np.eye(2)] * 3))
     assert singular.tolist() == [False, True, False]
     assert np.isnan(sol[1]).all()
     ref = scipy.linalg.solve_continuous_lyapunov(good.T, np.eye(2))

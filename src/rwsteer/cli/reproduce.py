@@ -25,6 +25,7 @@ from ._args import (
     add_region_arg,
     add_vehicle_args,
     params_from_args,
+    region_from_args,
 )
 
 if TYPE_CHECKING:  # the studies are imported lazily, when a target runs
@@ -136,12 +137,11 @@ def _fig4_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _fig4(args: argparse.Namespace) -> int:
-    from rwsteer.design import parse_region
     from rwsteer.models import validate_speeds
     from rwsteer.studies import fig4_study
 
     params = params_from_args(args)
-    region = parse_region(args.region) if args.region else None
+    region = None if args.region is None else region_from_args(args.region)
     speeds = validate_speeds(args.speed or [10.0, 20.0])
     return _reproduce(args, lambda: fig4_study(params, speeds, region, full=args.full))
 
@@ -161,12 +161,11 @@ def _fig5_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _fig5(args: argparse.Namespace) -> int:
-    from rwsteer.design import parse_region
     from rwsteer.models import validate_speeds
     from rwsteer.studies import fig5_study
 
     params = params_from_args(args)
-    region = parse_region(args.region) if args.region else None
+    region = None if args.region is None else region_from_args(args.region)
     speeds = validate_speeds(args.speed or [10.0, 20.0])
     return _reproduce(args, lambda: fig5_study(params, speeds, damping=args.damping, region=region))
 
