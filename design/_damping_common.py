@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize_scalar
 
 from ._linalg import affine_charpoly
 from .regions import PoleRegion
@@ -163,6 +162,9 @@ def refine_best_margin(
     best_d, best_m = float(grid[k]), float(margins[k])
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
     if b > a:
+        # imported here: scipy.optimize costs ~0.4 s to import and only this fallback needs it
+        from scipy.optimize import minimize_scalar
+
         res = minimize_scalar(
             lambda d: -region.margin(np.linalg.eigvals(A0 + d * M)),
             bounds=(a, b),

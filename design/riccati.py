@@ -63,7 +63,6 @@ from dataclasses import dataclass
 from typing import Final, Literal, overload
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import bounded, finite_array, integer
@@ -577,6 +576,8 @@ def _lqr_one(
     A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, N: FloatArray, rtol: float
 ) -> tuple[FloatArray, FloatArray, ComplexArray, float]:
     """Validated single problem (2-D arrays): scipy, then up to two Newton polishes."""
+    import scipy.linalg  # here: only the per-point path needs it (~0.3 s to import)
+
     try:
         S = scipy.linalg.solve_continuous_are(A, B, Q, R, s=N)
     except (np.linalg.LinAlgError, ValueError) as exc:
