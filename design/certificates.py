@@ -793,6 +793,35 @@ class CertificateBatch(Sequence[Certificate]):
     def __iter__(self) -> Iterator[Certificate]:
         return (self._item(k) for k in range(len(self)))
 
+    def as_dicts(self) -> list[dict[str, Any]]:
+        """``[self[k].as_dict() for k in range(len(self))]``, built from the stacked arrays
+        (one conversion per array instead of one certificate object per matrix)."""
+        n = len(self)
+        parts = tuple(self.lmi_max_eig)
+        region = self.region.as_dict()
+        P = self.P.tolist()
+        p_min = [_finite_or_none(x) for x in self.P_min_eig.tolist()]
+        margin = [_finite_or_none(x) for x in self.pole_margin.tolist()]
+        lmi_max = {q: self.lmi_max_eig[q].tolist() for q in parts}
+        lmi_rel = {q: self.lmi_relative[q].tolist() for q in parts}
+        t = self.solve_time / max(n, 1)
+        return [
+            {
+                "status": self.status[k],
+                "solver_status": "none",
+                "message": self.message[k],
+                "region": dict(region),
+                "P": P[k],
+                "P_min_eig": p_min[k],
+                "lmi_max_eig": {q: lmi_max[q][k] for q in parts},
+                "lmi_relative": {q: lmi_rel[q][k] for q in parts},
+                "pole_margin": margin[k],
+                "solve_time": t,
+                "method": self.method[k],
+            }
+            for k in range(n)
+        ]
+
 
 # ====================================================================== direct certificates
 def _slacks(poles: ComplexArray, region: PoleRegion) -> dict[str, FloatArray]:

@@ -470,7 +470,7 @@ class DesignResult:
     def to_json(self, *, certify: bool = True) -> dict[str, Any]:
         """The JSON document of ``rwsteer design --json`` (``certify=False`` skips the
         certificates and says so in each row)."""
-        certs = self.certificates() if certify else None
+        certs = self.certificates().as_dicts() if certify else None
         skipped = {"status": "not-certified", "message": "certification skipped (--no-certify)"}
         # whole stacks to nested lists in one call each (the per-row work is then cheap)
         K = clean_gains(self.K).tolist()
@@ -494,7 +494,7 @@ class DesignResult:
                 "R": None if R is None else R[k],
                 "N": None if N is None else N[k],
                 "in_region": inside[k],
-                "certificate": skipped if certs is None else certs[k].as_dict(),
+                "certificate": skipped if certs is None else certs[k],
             }
             if feasible is not None:
                 row["region_feasible"] = feasible[k]

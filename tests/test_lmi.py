@@ -899,3 +899,22 @@ def test_certify_common_rejects_bad_input() -> None:
         certify_common(np.eye(2), PoleRegion())
     with pytest.raises(ParameterError, match="region"):
         certify_common(np.eye(2)[None], None)  # type: ignore[arg-type]
+
+
+def test_batch_as_dicts_equals_the_items_as_dicts() -> None:
+    """The batched JSON rows are exactly the per-item ``as_dict()`` (same floats)."""
+    from rwsteer.design import certify_batch, lqr_design
+    from rwsteer.models import Parameters, linearize_sweep
+
+    p = Parameters.reference()
+    v = np.array([1.0, 7.5, 20.0, 40.0])
+    K = lqr_design(p, v)[0]
+    sw = linearize_sweep("sbw", v, p)
+    A = sw.A - sw.B[:, :, [0]] @ K[:, None, :]
+    batch = certify_batch(np.concatenate([A, A[:1] + 5.0 * np.eye(4)]), DEFAULT_REGION)
+    rows = batch.as_dicts()
+    assert len(rows) == len(batch) == 5
+    for k, row in enumerate(rows):
+        expected = batch[k].as_dict()
+        assert row == expected
+        json.dumps(row, allow_nan=False)
