@@ -62,7 +62,9 @@ def propagate_steps(Phi: ArrayLike, Gam: ArrayLike, n_steps: int, block: int = 3
 
     From rest under a constant input ``x_k = Σ_{i<k} Φ^i Γ``, hence the exact identity
     ``x_{k+j} = x_k + Φ^k x_j``: the first ``block`` states are stepped one by one and
-    every further block of ``block`` states costs one batched matrix product.
+    every further block of ``block`` states costs one batched matrix product (done as
+    one contraction per state component: cheaper for small systems than one over all
+    of them, with the same sums).
 
     Returns
     -------
@@ -82,9 +84,11 @@ def propagate_steps(Phi: ArrayLike, Gam: ArrayLike, n_steps: int, block: int = 3
     k = m
     while k < n_steps:
         count = min(m, n_steps - k)
-        x[:, k + 1 : k + count + 1] = x[:, k][:, None, :] + np.einsum(
-            "sij,stj->sti", Phi_k, first[:, :count]
-        )
+        head = first[:, :count]
+        for i in range(n):
+            x[:, k + 1 : k + count + 1, i] = x[:, k, i][:, None] + np.einsum(
+                "sj,stj->st", Phi_k[:, i], head
+            )
         k += count
         Phi_k = Phi_k @ Phi_m
     return x

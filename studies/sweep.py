@@ -347,8 +347,20 @@ def _modal_metrics(poles: NDArray[np.complex128], region: PoleRegion) -> dict[st
         "spectral_abscissa": poles.real.max(axis=1),
         "min_damping_ratio": zeta[rows, k],
         "least_damped_frequency": mag[rows, k],
-        "in_region": np.array([region.contains(p) for p in poles]),
+        "in_region": _in_region(poles, region),
     }
+
+
+def _in_region(poles: NDArray[np.complex128], region: PoleRegion) -> NDArray[np.bool_]:
+    """:meth:`PoleRegion.contains` for each row of ``poles`` ``(N, n)``, in one pass.
+
+    The distances are elementwise, so this is exactly ``[region.contains(p) for p in
+    poles]`` (NaN poles are outside), without a Python call per speed.
+    """
+    inside: NDArray[np.bool_] = region.distances(poles).min(axis=1) >= 0.0
+    if region.decay == 0.0:
+        inside &= ~np.any(poles.real >= 0.0, axis=1)
+    return inside
 
 
 def _static_metrics(
@@ -417,8 +429,10 @@ def _step_chunk(
     steer_by_wire: bool,
 ) -> None:
     """Step metrics of the stable systems ``idx``, written into ``out``."""
-    t, y = _propagate(A[idx], B[idx], C[idx], _horizons(-abscissa[idx]))
-    r = y[:, :, 1]
+    # only the signals the metrics use: r, and u and i of the steer-by-wire loops
+    rows = [1, 4, 5] if steer_by_wire else [1]
+    t, y = _propagate(A[idx], B[idx], C[idx][:, rows], _horizons(-abscissa[idx]))
+    r = y[:, :, 0]
     r_final = y_ss[idx, 1]
     sign = np.where(r_final >= 0, 1.0, -1.0)
     band = SETTLING_BAND * np.abs(r_final)
@@ -434,8 +448,8 @@ def _step_chunk(
         os_ = np.maximum(0.0, (peak - np.abs(r_final)) / np.abs(r_final)) * 100.0
     out["overshoot"][idx] = np.where(np.abs(r_final) > 0, os_, np.nan)
     if steer_by_wire:
-        vmax = np.max(np.abs(y[:, :, 4]), axis=1) * amplitude
-        imax = np.max(np.abs(y[:, :, 5]), axis=1) * amplitude
+        vmax = np.max(np.abs(y[:, :, 1]), axis=1) * amplitude
+        imax = np.max(np.abs(y[:, :, 2]), axis=1) * amplitude
         out["peak_voltage"][idx] = vmax
         out["peak_current"][idx] = imax
         out["within_supply"][idx] = (vmax <= params.U_max).astype(float)
@@ -451,7 +465,10 @@ def _propagate(
 ) -> tuple[FloatArray, FloatArray]:
     """Unit-step responses of stacked systems, each on its own uniform grid (exact ZOH).
 
-    ``horizon`` [s] is per system; returns ``t (S, T)`` and ``y (S, T, k)``.
+    ``horizon`` [s] is per system; ``C`` ``(S, k, n)`` holds the wanted output rows.
+    Returns ``t (S, T)`` and ``y (S, T, k)``. Each output row is contracted on its own,
+    which for these short state vectors costs a fraction of one contraction over all
+    rows and gives the same sums (bit for bit on the default study).
     """
     S, n = A.shape[0], A.shape[1]
     h = horizon / n_steps
@@ -460,7 +477,9 @@ def _propagate(
     aug[:, :n, n] = B * h[:, None]
     E = expm_batched(aug)
     x = propagate_steps(E[:, :n, :n], E[:, :n, n], n_steps)
-    y = np.einsum("skn,stn->stk", C, x)
+    y = np.empty((S, n_steps + 1, C.shape[1]))
+    for k in range(C.shape[1]):
+        y[:, :, k] = np.einsum("sn,stn->st", C[:, k], x)
     t = h[:, None] * np.arange(n_steps + 1)[None, :]
     return t, y
 
@@ -477,38 +496,62 @@ def _robustness(
     the perimeter of the box ``C_F (1 ± δ), C_R (1 ± δ)`` (corners and edge midpoints).
 
     Bisection on δ, vectorised over speeds; NaN where the nominal loop is outside.
+    Only the speeds that need it are evaluated: none where the nominal loop is outside
+    (NaN), and no bisection where the whole box up to ``limit`` is tolerated. Each
+    speed's sequence of trial values is that of a bisection over every speed, so the
+    result does not depend on which other speeds are evaluated with it.
     """
-    N = A_cl.shape[0]
-    signs = np.array(
-        [(sf, sr) for sf in (-1, 0, 1) for sr in (-1, 0, 1) if (sf, sr) != (0, 0)], dtype=float
-    )
+    result = np.full(A_cl.shape[0], np.nan)
+    rows = np.flatnonzero(nominal_in)
+    if rows.size == 0:
+        return result
+    A, F, R = A_cl[rows], dF[rows], dR[rows]
+    full = _box_inside(A, F, R, np.full(rows.size, limit), region)
+    margin = np.full(rows.size, limit)
+    sub = np.flatnonzero(~full)
+    if sub.size:
+        A, F, R = A[sub], F[sub], R[sub]
+        lo = np.zeros(sub.size)
+        hi = np.full(sub.size, limit)
+        for _ in range(ROBUSTNESS_ITERATIONS):
+            mid = 0.5 * (lo + hi)
+            good = _box_inside(A, F, R, mid, region)
+            lo = np.where(good, mid, lo)
+            hi = np.where(good, hi, mid)
+        margin[sub] = lo
+    result[rows] = margin * 100.0
+    return result
 
-    def ok(delta: FloatArray) -> NDArray[np.bool_]:
-        mats = (
-            A_cl[:, None]
-            + (
-                signs[None, :, 0, None, None] * dF[:, None]
-                + signs[None, :, 1, None, None] * dR[:, None]
-            )
-            * delta[:, None, None, None]
-        )
-        ev = np.linalg.eigvals(mats)  # (N, 8, n)
-        d = region.distances(ev)
-        inside: NDArray[np.bool_] = np.all(d >= 0.0, axis=(1, 2))
+
+_BOX_SIGNS: Final = tuple(
+    (sf, sr) for sf in (-1.0, 0.0, 1.0) for sr in (-1.0, 0.0, 1.0) if (sf, sr) != (0.0, 0.0)
+)
+"""Perturbation directions ``(C_F, C_R)`` of the robustness box: corners and edge midpoints."""
+
+
+def _box_inside(
+    A: FloatArray, dF: FloatArray, dR: FloatArray, delta: FloatArray, region: PoleRegion
+) -> NDArray[np.bool_]:
+    """Whether the poles stay in the region at every point of :data:`_BOX_SIGNS` scaled by
+    ``delta`` (one per system).
+
+    The directions are checked one after the other, each only for the systems that
+    passed all before it (the answer is their conjunction, so the order cannot change
+    it).
+    """
+    inside = np.ones(A.shape[0], dtype=bool)
+    todo = np.arange(A.shape[0])
+    for sf, sr in _BOX_SIGNS:
+        if todo.size == 0:
+            break
+        mats = A[todo] + (sf * dF[todo] + sr * dR[todo]) * delta[todo, None, None]
+        ev = np.linalg.eigvals(mats)  # (S, n)
+        ok = np.all(region.distances(ev) >= 0.0, axis=1)
         if region.decay == 0.0:
-            inside = inside & np.all(ev.real < 0.0, axis=(1, 2))
-        return inside
-
-    lo = np.zeros(N)
-    hi = np.full(N, limit)
-    full = ok(hi)
-    for _ in range(ROBUSTNESS_ITERATIONS):
-        mid = 0.5 * (lo + hi)
-        good = ok(mid)
-        lo = np.where(good, mid, lo)
-        hi = np.where(good, hi, mid)
-    result = np.where(full, limit, lo) * 100.0
-    return np.where(nominal_in, result, np.nan)
+            ok &= np.all(ev.real < 0.0, axis=1)
+        inside[todo[~ok]] = False
+        todo = todo[ok]
+    return inside
 
 
 # ---------------------------------------------------------------------- the study
