@@ -26,9 +26,11 @@ reproduce: $(STAMP)
 	$(BIN)/rwsteer reproduce validity --out results/validity --force
 
 ## Time the batched study against the naive python-control loop.
+## benchmarks/study.py: the whole `rwsteer study` process against importing its libraries.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/c_voltage.py
+	$(BIN)/python benchmarks/study.py
 
 ## Everything CI checks: lint, format, types, tests (with the docstring examples), docs.
 test: $(STAMP) lint typecheck pytest docs
