@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
-from .plotting import draw_region, figure, mark_imaginary_axis
+from .plotting import Margins, draw_region, figure, mark_imaginary_axis
 
 if TYPE_CHECKING:
     from .sweep import SweepResult
@@ -24,13 +24,25 @@ COLORS: Final = {
 """One colour per design, used in every figure."""
 
 
+POLES_MARGINS: Final = Margins(left=0.75, right=1.05, bottom=0.55, top=0.65, wgap=0.8, hgap=0.85)
+METRICS_MARGINS: Final = Margins(left=0.85, right=0.2, bottom=0.5, top=0.45, wgap=0.95, hgap=0.65)
+STEPS_MARGINS: Final = Margins(left=0.8, right=0.15, bottom=0.5, top=0.9, wgap=0.8, hgap=0.55)
+SCHEDULE_MARGINS: Final = Margins(left=0.8, right=0.2, bottom=0.55, top=0.4)
+"""Fixed layouts of the study figures [in] (see :class:`~rwsteer.studies.plotting.Margins`)."""
+
+
 def plot_poles(result: SweepResult) -> Any:
-    """One pole map per design, poles coloured by speed, region and imaginary axis marked."""
+    """One pole map per design, poles coloured by speed, region and imaginary axis marked.
+
+    Every panel uses the same colour scale (the speed range), shown by one colour bar.
+    """
     names = list(result.designs)
     ncols = 3 if len(names) > 2 else len(names)
     nrows = int(np.ceil(len(names) / ncols))
-    fig, axes = figure(nrows, ncols, size=(5.0 * ncols, 4.2 * nrows))
+    size = (5.0 * ncols, 4.2 * nrows)
+    fig, axes = figure(nrows, ncols, size=size, margins=POLES_MARGINS)
     v = result.speeds
+    sc = None
     for ax, name in zip(axes.ravel(), names, strict=False):
         poles = result.designs[name].poles
         slow = np.abs(poles) < SLOW_POLE_LIMIT
@@ -71,10 +83,19 @@ def plot_poles(result: SweepResult) -> Any:
                 transform=ax.transAxes,
                 fontsize=7,
             )
-        cb = fig.colorbar(sc, ax=ax)
-        cb.set_label("speed v [m/s]")
     for ax in axes.ravel()[len(names) :]:
         ax.set_visible(False)
+    if sc is not None:
+        m = POLES_MARGINS
+        cax = fig.add_axes(
+            (
+                1.0 - (m.right - 0.2) / size[0],
+                m.bottom / size[1],
+                0.2 / size[0],
+                1.0 - (m.bottom + m.top) / size[1],
+            )
+        )
+        fig.colorbar(sc, cax=cax).set_label("speed v [m/s]")
     fig.suptitle(f"Closed-loop poles against speed; region: {result.region.describe()}")
     return fig
 
@@ -96,7 +117,7 @@ _PANELS: Final = (
 
 def plot_metrics(result: SweepResult) -> Any:
     """Eight metrics against speed, one line per design."""
-    fig, axes = figure(4, 2, size=(12.0, 13.0))
+    fig, axes = figure(4, 2, size=(12.0, 13.0), margins=METRICS_MARGINS)
     v = result.speeds
     for ax, (metric, label, logy) in zip(axes.ravel(), _PANELS, strict=True):
         for name, d in result.designs.items():
@@ -145,7 +166,7 @@ def plot_steps(result: SweepResult) -> Any:
     """Yaw rate, hand-wheel angle and motor voltage after a 1 N m hand-wheel torque step."""
     st = result.steps
     ns = st.speeds.size
-    fig, axes = figure(3, ns, size=(4.2 * ns, 9.0))
+    fig, axes = figure(3, ns, size=(4.2 * ns, 9.0), margins=STEPS_MARGINS)
     rows = ((1, "yaw rate r [rad/s]"), (2, "hand-wheel angle θ [rad]"), (4, "motor voltage u [V]"))
     for j in range(ns):
         unstable = []
@@ -177,7 +198,7 @@ def plot_steps(result: SweepResult) -> Any:
 
 def plot_schedule(result: SweepResult) -> Any:
     """Optimal damping ``d*(v)`` (feasible and infeasible speeds) and the fixed damping."""
-    fig, axes = figure(1, 1, size=(8.0, 4.5))
+    fig, axes = figure(1, 1, size=(8.0, 4.5), margins=SCHEDULE_MARGINS)
     ax = axes[0, 0]
     v = result.speeds
     if result.schedule is not None:

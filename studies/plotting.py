@@ -6,6 +6,7 @@ Kept out of :mod:`rwsteer.models` and :mod:`rwsteer.design`: only studies plot.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -13,17 +14,80 @@ from numpy.typing import ArrayLike
 
 from ..design.regions import PoleRegion
 
-__all__ = ["draw_region", "figure", "mark_imaginary_axis", "pole_scatter"]
+__all__ = ["Margins", "draw_region", "figure", "mark_imaginary_axis", "pole_scatter"]
 
 
-def figure(nrows: int = 1, ncols: int = 1, *, size: tuple[float, float] = (7.0, 5.0)) -> Any:
-    """A new figure and axes on the non-interactive Agg canvas (no display needed)."""
+@dataclass(frozen=True)
+class Margins:
+    """A fixed figure layout: margins and gaps between panels, all in inches.
+
+    Drawing with a fixed layout skips the layout engine, which measures every tick
+    label before each rendering (often the largest cost of a figure with many panels).
+
+    Attributes
+    ----------
+    left, right, bottom, top : float
+        Space between the panels and the figure edges [in] (tick labels, axis labels,
+        titles and a colour bar go there).
+    wgap, hgap : float
+        Horizontal and vertical space between neighbouring panels [in].
+    """
+
+    left: float
+    right: float
+    bottom: float
+    top: float
+    wgap: float = 0.0
+    hgap: float = 0.0
+
+    def gridspec(self, size: tuple[float, float], nrows: int, ncols: int) -> dict[str, float]:
+        """The equivalent :class:`matplotlib.gridspec.GridSpec` keywords for a figure of
+        ``size`` [in] with ``nrows`` x ``ncols`` panels."""
+        width, height = size
+        panel_w = (width - self.left - self.right - (ncols - 1) * self.wgap) / ncols
+        panel_h = (height - self.bottom - self.top - (nrows - 1) * self.hgap) / nrows
+        if panel_w <= 0 or panel_h <= 0:
+            raise ValueError(f"margins {self} leave no room for the panels in {size} in")
+        return {
+            "left": self.left / width,
+            "right": 1.0 - self.right / width,
+            "bottom": self.bottom / height,
+            "top": 1.0 - self.top / height,
+            "wspace": self.wgap / panel_w,
+            "hspace": self.hgap / panel_h,
+        }
+
+
+def figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    size: tuple[float, float] = (7.0, 5.0),
+    margins: Margins | None = None,
+) -> Any:
+    """A new figure and axes on the non-interactive Agg canvas (no display needed).
+
+    Parameters
+    ----------
+    nrows, ncols
+        Panels; the axes are returned as an ``(nrows, ncols)`` array.
+    size
+        Figure size [in].
+    margins
+        A fixed layout; without it the layout is constrained (computed at each
+        rendering, slower but fits any label).
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size, layout="constrained")
+    if margins is None:
+        fig = Figure(figsize=size, layout="constrained")
+        grid = None
+    else:
+        fig = Figure(figsize=size)
+        grid = margins.gridspec(size, nrows, ncols)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False)
+    axes = fig.subplots(nrows, ncols, squeeze=False, gridspec_kw=grid)
     return fig, axes
 
 

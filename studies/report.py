@@ -7,21 +7,32 @@ import html
 import math
 import platform
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any, Final, Literal, get_args
 
 import numpy as np
 
-from .._io import figure_bytes, staged_output_dir, write_bytes, write_csv, write_json, write_text
-from ..models.parameters import parameter_specs
+from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json, write_text
+from ..models.parameters import ParameterError, parameter_specs
 
 if TYPE_CHECKING:
     from .sweep import SweepResult
 
-__all__ = ["FIGURES", "render_figures", "render_html", "study_metadata", "write_study"]
+__all__ = [
+    "DEFAULT_FORMATS",
+    "FIGURES",
+    "FIGURE_FORMATS",
+    "PNG_DPI",
+    "FigureFormat",
+    "check_formats",
+    "render_figures",
+    "render_html",
+    "study_metadata",
+    "write_study",
+]
 
 FIGURES: Final = (
     ("poles", "Closed-loop poles against speed", "plot_poles"),
@@ -30,6 +41,31 @@ FIGURES: Final = (
     ("schedule", "Damping schedule", "plot_schedule"),
 )
 """Figures of the report: file stem, title, :class:`SweepResult` method."""
+
+FigureFormat = Literal["png", "svg", "pdf"]
+"""A figure file format of the study folder."""
+
+FIGURE_FORMATS: Final[tuple[FigureFormat, ...]] = get_args(FigureFormat)
+"""Every allowed figure format, in the order the files are rendered."""
+
+DEFAULT_FORMATS: Final[tuple[FigureFormat, ...]] = ("png",)
+"""Figure files written by default: the PNGs, which ``report.html`` embeds anyway."""
+
+PNG_DPI: Final = 80
+"""Resolution of the PNG figures [dots per inch]: 1200 px across the widest pole map
+(15 in), the width of the report's page; text stays sharp at this size."""
+
+VECTOR_DPI: Final = 150
+"""Resolution of the rasterised point layers (the pole clouds) in SVG and PDF."""
+
+FIGURE_COST: Final = {"poles": 3.0, "metrics": 3.0, "steps": 3.0, "schedule": 1.0}
+"""Rough relative rendering cost of each figure, for the progress fractions only."""
+
+WRITE_COST: Final = 1.0
+"""Cost of writing every file (in figure units), for the progress fractions only."""
+
+Progress = Callable[[str, float], None]
+"""Progress callback ``(stage, fraction done in [0, 1])``."""
 
 DEPENDENCIES: Final = ("casadi", "control", "numpy", "scipy", "cvxpy", "clarabel", "matplotlib")
 
@@ -77,14 +113,99 @@ def study_metadata(
     }
 
 
-def render_figures(result: SweepResult) -> dict[str, tuple[bytes, bytes]]:
-    """Render every figure once to PNG and SVG bytes."""
-    out: dict[str, tuple[bytes, bytes]] = {}
-    for stem, _, method in FIGURES:
-        if stem == "schedule" and result.schedule is None and "emulation" not in result.designs:
-            continue
-        fig = getattr(result, method)()
-        out[stem] = (figure_bytes(fig, "png", dpi=100), figure_bytes(fig, "svg"))
+def check_formats(formats: Sequence[str] | str) -> tuple[FigureFormat, ...]:
+    """Validate figure formats: each one of :data:`FIGURE_FORMATS`, none twice.
+
+    Parameters
+    ----------
+    formats
+        Format names (exact, lower case), or one comma-separated string such as
+        ``"png,svg"``. An empty sequence is allowed (no figure files).
+
+    Returns
+    -------
+    tuple of str
+        The formats in the order of :data:`FIGURE_FORMATS`.
+
+    Raises
+    ------
+    ParameterError
+        A name that is not an allowed format (the message names it and the allowed
+        ones), a name given twice, or a value that is not a string or sequence of them.
+    """
+    items = (
+        [f.strip() for f in formats.split(",") if f.strip()]
+        if isinstance(formats, str)
+        else formats
+    )
+    allowed = ", ".join(FIGURE_FORMATS)
+    seen: list[str] = []
+    for f in items:
+        if not isinstance(f, str) or f not in FIGURE_FORMATS:
+            raise ParameterError(f"figure format {f!r} is unknown; allowed: {allowed}")
+        if f in seen:
+            raise ParameterError(f"figure format {f!r} is given twice")
+        seen.append(f)
+    return tuple(f for f in FIGURE_FORMATS if f in seen)
+
+
+def _figure_stems(result: SweepResult) -> list[tuple[str, str]]:
+    """``(stem, SweepResult method)`` of the figures this result has."""
+    return [
+        (stem, method)
+        for stem, _, method in FIGURES
+        if stem != "schedule" or result.schedule is not None or "emulation" in result.designs
+    ]
+
+
+def render_figures(
+    result: SweepResult,
+    formats: Sequence[str] | str = DEFAULT_FORMATS,
+    *,
+    progress: Progress | None = None,
+) -> dict[str, dict[str, bytes]]:
+    """Draw every figure of the report once and render it to each requested format.
+
+    Parameters
+    ----------
+    result
+        The study.
+    formats
+        Formats to render (see :func:`check_formats`); PNGs at :data:`PNG_DPI`, the
+        rasterised layers of SVG and PDF at :data:`VECTOR_DPI`.
+    progress
+        Called as ``progress(stage, fraction)`` before each figure is drawn and after
+        each of its formats is rendered; the fractions grow from 0 and the last call is
+        ``("figures", 1.0)``.
+
+    Returns
+    -------
+    dict
+        Figure stem (``"poles"``, ``"metrics"``, ...) to a dict of format to bytes. The
+        schedule figure is left out when the result has no emulation design.
+    """
+    fmts = check_formats(formats)
+    report = progress or (lambda stage, fraction: None)
+    if not fmts:
+        report("figures", 1.0)
+        return {}
+    stems = _figure_stems(result)
+    total = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * max(len(fmts), 1)
+    done = 0.0
+    out: dict[str, dict[str, bytes]] = {}
+    for stem, method in stems:
+        report(f"drawing {stem}", done / total)
+        unit = FIGURE_COST.get(stem, 1.0)
+
+        def rendered(fmt: str, stem: str = stem, unit: float = unit) -> None:
+            nonlocal done
+            done += unit
+            report(f"rendered {stem}.{fmt}", min(done / total, 1.0))
+
+        out[stem] = render_figure(
+            getattr(result, method), fmts, dpi=VECTOR_DPI, png_dpi=PNG_DPI, done=rendered
+        )
+    report("figures", 1.0)
     return out
 
 
@@ -111,12 +232,23 @@ def render_html(
     result: SweepResult,
     *,
     metadata: dict[str, Any] | None = None,
-    figures: dict[str, tuple[bytes, bytes]] | None = None,
+    figures: Mapping[str, Mapping[str, bytes]] | None = None,
 ) -> str:
-    """The report as one HTML string with the figures embedded (no external files)."""
+    """The report as one HTML string with the figures embedded (no external files).
+
+    Parameters
+    ----------
+    result
+        The study.
+    metadata
+        Run metadata (:func:`study_metadata`) quoted at the top of the report.
+    figures
+        Output of :func:`render_figures` with PNGs (other formats are ignored); the
+        PNGs are rendered here when omitted.
+    """
     from .sweep import DESIGN_LABELS, METRICS
 
-    figs = render_figures(result) if figures is None else figures
+    figs = render_figures(result, ("png",)) if figures is None else figures
     P = result.params
     md = metadata or {}
     parts = [
@@ -195,7 +327,7 @@ def render_html(
     for stem, title, _ in FIGURES:
         if stem not in figs:
             continue
-        b64 = base64.b64encode(figs[stem][0]).decode("ascii")
+        b64 = base64.b64encode(figs[stem]["png"]).decode("ascii")
         parts.append(f"<h2>{html.escape(title)}</h2>")
         parts.append(f"<img alt='{html.escape(title)}' src='data:image/png;base64,{b64}'>")
     parts.append("<h2>Machine parameters</h2>")
@@ -223,34 +355,87 @@ def write_study(
     *,
     force: bool = False,
     metadata: dict[str, Any] | None = None,
+    formats: Sequence[str] | str = DEFAULT_FORMATS,
+    progress: Progress | None = None,
     before_write: Callable[[], None] | None = None,
 ) -> list[str]:
-    """Write the study folder: ``report.html``, figures (PNG, SVG), ``table.csv``,
+    """Write the study folder: ``report.html``, the figure files, ``table.csv``,
     ``table.json``, ``summary.csv``, ``metadata.json``.
 
     Everything is rendered in memory first, then written into a hidden staging folder
     which is renamed into place at the end (see :func:`rwsteer._io.staged_output_dir`):
     an interrupted run leaves no output folder and no partial files.
 
+    Parameters
+    ----------
+    result
+        The study (:func:`~rwsteer.studies.speed_sweep`).
+    out_dir
+        Output folder; an existing non-empty one is replaced only with ``force``.
+    force
+        Replace an existing output folder.
+    metadata
+        Run metadata (:func:`study_metadata`); that of this process when omitted.
+    formats
+        Figure files to write, a subset of :data:`FIGURE_FORMATS` (or a comma-separated
+        string such as ``"png,svg"``); each figure is drawn once and rendered once per
+        format. ``report.html`` always embeds the PNGs, which are therefore rendered
+        even when ``"png"`` is not asked for (then no ``.png`` file is written); ``()``
+        writes no figure files. Default :data:`DEFAULT_FORMATS` (PNG only).
+    progress
+        Optional callback ``progress(stage, fraction)``: ``stage`` is a short label
+        (``"drawing poles"``, ``"rendered poles.png"``, ``"writing tables"``, ...),
+        ``fraction`` the share of this function's work done, in ``[0, 1]``. It is called
+        before each figure is drawn, after each format of it is rendered, and before
+        each group of files is written (figures, tables, report); the fractions never
+        decrease and the last call is ``("done", 1.0)``, after the folder is in place.
+        Drawing takes most of the time: the fractions follow a rough per-figure cost.
+        A caller that shows one bar for the whole study maps them into its own range,
+        e.g. ``0.6 + 0.4 * fraction`` after the computation took 0 to 0.6.
+    before_write
+        Called once inside the staging folder before the first file is written.
+
     Returns
     -------
     list of str
-        Names of the written files.
+        Names of the written files, sorted.
+
+    Raises
+    ------
+    ParameterError
+        ``formats`` names an unknown format or one twice (checked before any work).
+    OutputExistsError
+        ``out_dir`` is not empty and ``force`` is false.
     """
     from .sweep import METRICS
 
+    fmts = check_formats(formats)
+    report = progress or (lambda stage, fraction: None)
+    # figures: [0, share); the files: [share, 1]
+    stems = _figure_stems(result)
     md = metadata if metadata is not None else study_metadata(result)
-    figs = render_figures(result)
+    rendered = tuple(f for f in FIGURE_FORMATS if f in fmts or f == "png")
+    drawing = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * len(rendered)
+    share = drawing / (drawing + WRITE_COST)
+
+    def figure_progress(stage: str, fraction: float) -> None:
+        report(stage, share * fraction)
+
+    figs = render_figures(result, rendered, progress=figure_progress)
+    report("assembling the report", share)
     page = render_html(result, metadata=md, figures=figs)
     rows = result.rows()
     header = ["design", "speed", "damping"] + [m.name for m in METRICS]
     summary = result.summary()
+    step = (1.0 - share) / 4
     with staged_output_dir(out_dir, force=force) as stage:
         if before_write is not None:
             before_write()
-        for stem, (png, svg) in figs.items():
-            write_bytes(stage / f"{stem}.png", png)
-            write_bytes(stage / f"{stem}.svg", svg)
+        report("writing figures", share + step)
+        for stem, by_format in figs.items():
+            for fmt in fmts:
+                write_bytes(stage / f"{stem}.{fmt}", by_format[fmt])
+        report("writing tables", share + 2 * step)
         write_csv(
             stage / "table.csv",
             header,
@@ -268,6 +453,8 @@ def write_study(
         s_header = list(summary[0]) if summary else []
         write_csv(stage / "summary.csv", s_header, ([s[h] for h in s_header] for s in summary))
         write_json(stage / "metadata.json", md)
+        report("writing report.html", share + 3 * step)
         write_text(stage / "report.html", page)
         names = sorted(p.name for p in stage.iterdir())
+    report("done", 1.0)
     return names

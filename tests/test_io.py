@@ -27,6 +27,7 @@ from rwsteer._io import (
     atomic_open,
     cleanup_partials,
     prepare_output_dir,
+    render_figure,
     save_figure,
     staged_output_dir,
     write_bytes,
@@ -183,6 +184,35 @@ def test_save_figure_svg_is_reproducible(tmp_path: Path) -> None:
     first = save_figure(fig, tmp_path / "a", formats=("svg",))[0].read_bytes()
     second = save_figure(fig, tmp_path / "b", formats=("svg",))[0].read_bytes()
     assert first == second
+
+
+def test_render_figure_builds_once_and_renders_each_format_once() -> None:
+    built: list[Any] = []
+    saved: list[tuple[str, int]] = []
+
+    def build() -> Any:
+        fig = small_figure()
+        real = fig.savefig
+
+        def savefig(fh: Any, format: str, dpi: int, **kwargs: Any) -> None:
+            saved.append((format, dpi))
+            real(fh, format=format, dpi=dpi, **kwargs)
+
+        fig.savefig = savefig
+        built.append(fig)
+        return fig
+
+    done: list[str] = []
+    out = render_figure(build, ("png", "svg", "pdf"), dpi=120, png_dpi=60, done=done.append)
+    assert len(built) == 1
+    assert saved == [("png", 60), ("svg", 120), ("pdf", 120)]
+    assert done == ["png", "svg", "pdf"]
+    assert list(out) == ["png", "svg", "pdf"]
+    assert out["png"].startswith(b"\x89PNG\r\n\x1a\n") and out["pdf"].startswith(b"%PDF-")
+    assert b"/CreationDate" not in out["pdf"]  # reproducible, like the SVG
+    assert (
+        render_figure(small_figure, ("pdf",))["pdf"] == render_figure(small_figure, ("pdf",))["pdf"]
+    )
 
 
 # ---------------------------------------------------------------------- folders

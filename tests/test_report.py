@@ -1,8 +1,9 @@
 """The study's report folder (``rwsteer.studies.write_study``): content and atomicity.
 
 The figures are rendered once per module (matplotlib is the slow part); the tests of the
-output folder itself reuse them by replacing ``render_figures`` in the report module,
-which leaves every write path of ``write_study`` unchanged.
+output folder itself reuse them by replacing ``render_figures`` in the report module
+with a stand-in that returns them for the requested formats, which leaves every write
+path of ``write_study`` unchanged.
 """
 
 from __future__ import annotations
@@ -10,12 +11,13 @@ from __future__ import annotations
 import base64
 import csv
 import json
+import math
 import os
 import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from datetime import UTC, datetime
 from html.parser import HTMLParser
 from importlib import metadata as importlib_metadata
@@ -28,11 +30,21 @@ import pytest
 import rwsteer
 from rwsteer._io import STAGING_PREFIX, OutputExistsError
 from rwsteer.models import Parameters
+from rwsteer.models.parameters import ParameterError
 from rwsteer.studies import DESIGNS, METRICS, SweepResult, speed_sweep, study_metadata
 from rwsteer.studies import report as report_mod
-from rwsteer.studies.report import DEPENDENCIES, FIGURES, render_figures, write_study
+from rwsteer.studies.report import (
+    DEFAULT_FORMATS,
+    DEPENDENCIES,
+    FIGURE_FORMATS,
+    FIGURES,
+    check_formats,
+    render_figures,
+    write_study,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+Figures = dict[str, dict[str, bytes]]
 SPEEDS = np.array([5.0, 10.0, 15.0, 20.0, 25.0])
 ARGV = ["rwsteer", "study", "--speeds", "5:25:5", "--out", "x"]
 STARTED = datetime(2026, 1, 2, 3, 4, 5, tzinfo=UTC)
@@ -44,29 +56,43 @@ def result() -> SweepResult:
 
 
 @pytest.fixture(scope="module")
-def figures(result: SweepResult) -> dict[str, tuple[bytes, bytes]]:
-    return render_figures(result)
+def figures(result: SweepResult) -> Figures:
+    return render_figures(result, FIGURE_FORMATS)
+
+
+def stand_in(
+    figures: Figures, calls: list[tuple[str, ...]] | None = None
+) -> Callable[..., Figures]:
+    """A ``render_figures`` that returns ``figures`` for the requested formats (and records
+    the requests in ``calls``)."""
+
+    def render(
+        result: SweepResult, formats: Sequence[str] | str = DEFAULT_FORMATS, **kwargs: Any
+    ) -> Figures:
+        fmts = check_formats(formats)
+        if calls is not None:
+            calls.append(fmts)
+        return {stem: {f: by_format[f] for f in fmts} for stem, by_format in figures.items()}
+
+    return render
 
 
 @pytest.fixture
-def cached_figures(
-    monkeypatch: pytest.MonkeyPatch, figures: dict[str, tuple[bytes, bytes]]
-) -> None:
+def cached_figures(monkeypatch: pytest.MonkeyPatch, figures: Figures) -> None:
     """Make ``write_study`` reuse the module's figures instead of rendering them again."""
-    monkeypatch.setattr(report_mod, "render_figures", lambda result: figures)
+    monkeypatch.setattr(report_mod, "render_figures", stand_in(figures))
 
 
 @pytest.fixture(scope="module")
 def folder(
-    tmp_path_factory: pytest.TempPathFactory,
-    result: SweepResult,
-    figures: dict[str, tuple[bytes, bytes]],
+    tmp_path_factory: pytest.TempPathFactory, result: SweepResult, figures: Figures
 ) -> tuple[Path, list[str]]:
+    """A study folder with every figure format."""
     out = tmp_path_factory.mktemp("report") / "study"
     md = study_metadata(result, argv=ARGV, started=STARTED, vehicle="forage-harvester")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(report_mod, "render_figures", lambda result: figures)
-        names = write_study(result, out, metadata=md)
+        mp.setattr(report_mod, "render_figures", stand_in(figures))
+        names = write_study(result, out, metadata=md, formats=FIGURE_FORMATS)
     return out, names
 
 
@@ -80,11 +106,14 @@ def leftovers(root: Path) -> list[Path]:
 
 
 # ---------------------------------------------------------------------- content
+TABLES = {"report.html", "table.csv", "table.json", "summary.csv", "metadata.json"}
+
+
 def test_every_file_is_written(folder: tuple[Path, list[str]]) -> None:
     out, names = folder
-    expected = {"report.html", "table.csv", "table.json", "summary.csv", "metadata.json"}
+    expected = set(TABLES)
     for stem, _, _ in FIGURES:
-        expected |= {f"{stem}.png", f"{stem}.svg"}
+        expected |= {f"{stem}.{fmt}" for fmt in FIGURE_FORMATS}
     assert set(names) == expected
     assert sorted(p.name for p in out.iterdir()) == sorted(expected)
     for name in expected:
@@ -238,6 +267,8 @@ def test_figures_parse(folder: tuple[Path, list[str]]) -> None:
         assert (out / f"{stem}.png").read_bytes().startswith(PNG_SIGNATURE)
         root = ET.parse(out / f"{stem}.svg").getroot()
         assert root.tag.endswith("svg"), stem
+        pdf = (out / f"{stem}.pdf").read_bytes()
+        assert pdf.startswith(b"%PDF-") and b"/CreationDate" not in pdf, stem
 
 
 def test_schedule_figure_only_with_a_damping_design(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -250,10 +281,227 @@ def test_schedule_figure_only_with_a_damping_design(monkeypatch: pytest.MonkeyPa
 
 
 class _TinyFigure:
-    """Stand-in with the one method render_figures needs."""
+    """Stand-in with the one method render_figures needs; records the formats."""
+
+    def __init__(self) -> None:
+        self.saved: list[str] = []
 
     def savefig(self, fh: Any, format: str, **kwargs: Any) -> None:
+        self.saved.append(format)
         fh.write(PNG_SIGNATURE if format == "png" else b"<svg xmlns='http://www.w3.org/2000/svg'/>")
+
+
+# ---------------------------------------------------------------------- figure formats
+def test_default_formats_are_what_the_report_needs() -> None:
+    assert DEFAULT_FORMATS == ("png",)
+    assert FIGURE_FORMATS == ("png", "svg", "pdf")
+
+
+def test_check_formats_accepts_exact_names_in_a_fixed_order() -> None:
+    assert check_formats(("svg", "png")) == ("png", "svg")
+    assert check_formats("pdf, png") == ("png", "pdf")
+    assert check_formats(FIGURE_FORMATS) == FIGURE_FORMATS
+    assert check_formats(()) == () == check_formats("")
+
+
+@pytest.mark.parametrize(
+    ("formats", "match"),
+    [
+        (("jpg",), r"figure format 'jpg' is unknown; allowed: png, svg, pdf"),
+        (("PNG",), "'PNG' is unknown"),  # exact names: no case folding
+        (("png ",), "'png ' is unknown"),  # ... and no stripping inside a sequence
+        (("svgz",), "'svgz' is unknown"),
+        ("png,.svg", "'.svg' is unknown"),
+        ((1,), "figure format 1 is unknown"),
+        (("png", "svg", "png"), "'png' is given twice"),
+    ],
+)
+def test_check_formats_refuses_anything_else(formats: Any, match: str) -> None:
+    with pytest.raises(ParameterError, match=match):
+        check_formats(formats)
+
+
+def test_unknown_format_is_refused_before_any_work(
+    tmp_path: Path, result: SweepResult, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls: list[tuple[str, ...]] = []
+    monkeypatch.setattr(report_mod, "render_figures", stand_in({}, calls))
+    with pytest.raises(ParameterError, match="'gif' is unknown; allowed: png, svg, pdf"):
+        write_study(result, tmp_path / "study", formats=("png", "gif"))
+    assert calls == []  # nothing drawn
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize("formats", [None, ("svg",), (), ("pdf", "png"), "png,svg"])
+def test_only_the_requested_figure_files_are_written(
+    tmp_path: Path,
+    result: SweepResult,
+    figures: Figures,
+    monkeypatch: pytest.MonkeyPatch,
+    formats: Sequence[str] | str | None,
+) -> None:
+    calls: list[tuple[str, ...]] = []
+    monkeypatch.setattr(report_mod, "render_figures", stand_in(figures, calls))
+    out = tmp_path / "study"
+    if formats is None:
+        names, fmts = write_study(result, out), DEFAULT_FORMATS
+    else:
+        names, fmts = write_study(result, out, formats=formats), check_formats(formats)
+    expected = TABLES | {f"{stem}.{fmt}" for stem, _, _ in FIGURES for fmt in fmts}
+    assert set(names) == expected == {p.name for p in out.iterdir()}
+    # one rendering pass: the requested formats plus the PNG that report.html embeds
+    assert calls == [tuple(f for f in FIGURE_FORMATS if f in fmts or f == "png")]
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert page.count("data:image/png;base64,") == len(FIGURES)
+    for stem, _, _ in FIGURES:
+        for fmt in fmts:
+            assert (out / f"{stem}.{fmt}").read_bytes() == figures[stem][fmt]
+
+
+def test_render_figures_renders_each_requested_format_once(
+    monkeypatch: pytest.MonkeyPatch, result: SweepResult
+) -> None:
+    built: list[_TinyFigure] = []
+
+    def build(self: SweepResult) -> _TinyFigure:
+        built.append(_TinyFigure())
+        return built[-1]
+
+    for _, _, method in FIGURES:
+        monkeypatch.setattr(SweepResult, method, build)
+    calls: list[tuple[str, float]] = []
+    out = render_figures(result, "svg,png", progress=lambda s, f: calls.append((s, f)))
+    assert list(out) == [stem for stem, _, _ in FIGURES]
+    assert all(list(by_format) == ["png", "svg"] for by_format in out.values())
+    assert len(built) == len(FIGURES)  # each figure drawn once ...
+    assert all(f.saved == ["png", "svg"] for f in built)  # ... rendered once per format
+    assert [s for s, _ in calls if s.startswith("rendered")] == [
+        f"rendered {stem}.{fmt}" for stem, _, _ in FIGURES for fmt in ("png", "svg")
+    ]
+    fractions = [f for _, f in calls]
+    assert fractions == sorted(fractions) and calls[-1] == ("figures", 1.0)
+    assert render_figures(result, ()) == {}
+
+
+def test_progress_moves_while_drawing_and_writing(
+    tmp_path: Path, result: SweepResult, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The real rendering, with the figure builders logging into the progress record."""
+    events: list[tuple[str, float]] = []
+    for _, _, method in FIGURES:
+        real = getattr(SweepResult, method)
+
+        def drawn(self: SweepResult, real: Callable[[SweepResult], Any] = real) -> Any:
+            events.append(("<draw>", math.nan))
+            return real(self)
+
+        monkeypatch.setattr(SweepResult, method, drawn)
+    write_study(
+        result,
+        tmp_path / "study",
+        formats=("png", "svg"),
+        progress=lambda stage, fraction: events.append((stage, fraction)),
+    )
+    calls = [e for e in events if e[0] != "<draw>"]
+    fractions = [f for _, f in calls]
+    assert fractions == sorted(fractions)  # never backwards
+    assert fractions[0] >= 0.0 and calls[-1] == ("done", 1.0)
+    assert fractions.count(1.0) == 1  # complete only at the very end
+    draws = [k for k, e in enumerate(events) if e[0] == "<draw>"]
+    assert len(draws) == len(FIGURES)
+    # after each figure is drawn, its renderings move the bar before the next figure
+    for (stem, _, _), k, nxt in zip(FIGURES, draws, [*draws[1:], len(events)], strict=True):
+        before = events[k - 1][1]
+        after = dict(events[k + 1 : nxt])
+        for fmt in ("png", "svg"):
+            assert after[f"rendered {stem}.{fmt}"] > before
+    stages = [s for s, _ in calls]
+    groups = ["writing figures", "writing tables", "writing report.html", "done"]
+    assert [s for s in stages if s in groups] == groups
+    last_drawing = max(f for s, f in calls if s.startswith("rendered"))
+    assert all(last_drawing <= f < 1.0 for s, f in calls if s in groups[:-1])
+
+
+# ---------------------------------------------------------------------- figure content
+def test_pole_maps_show_every_slow_pole_on_one_colour_scale(result: SweepResult) -> None:
+    from rwsteer.studies.figures import SLOW_POLE_LIMIT
+
+    fig = result.plot_poles()
+    panels = [ax for ax in fig.axes if ax.get_title() in result.designs]
+    assert [ax.get_title() for ax in panels] == list(result.designs)
+    speeds = (float(result.speeds.min()), float(result.speeds.max()))
+    for ax in panels:
+        poles = result.designs[ax.get_title()].poles
+        slow = np.abs(poles) < SLOW_POLE_LIMIT
+        (points,) = ax.collections
+        xy = np.asarray(points.get_offsets())
+        assert xy.shape == (int(slow.sum()), 2)
+        np.testing.assert_array_equal(xy[:, 0], poles.real[slow])
+        np.testing.assert_array_equal(xy[:, 1], poles.imag[slow])
+        V = np.broadcast_to(result.speeds[:, None], poles.shape)
+        np.testing.assert_array_equal(np.asarray(points.get_array()), V[slow])
+        assert (points.norm.vmin, points.norm.vmax) == speeds
+        assert points.get_rasterized()  # dense layer: a raster inside SVG/PDF
+    (bar,) = [ax for ax in fig.axes if ax not in panels]  # one colour bar for all panels
+    assert bar.get_ylabel() == "speed v [m/s]"
+    assert fig.get_layout_engine() is None  # fixed layout
+
+
+def test_metric_panels_have_one_line_per_design_with_data(result: SweepResult) -> None:
+    from rwsteer.studies.figures import _PANELS
+
+    fig = result.plot_metrics()
+    assert len(fig.axes) == len(_PANELS)
+    for ax, (metric, label, logy) in zip(fig.axes, _PANELS, strict=True):
+        assert ax.get_ylabel() == label
+        assert ax.get_yscale() == ("log" if logy else "linear")
+        lines = {ln.get_label(): ln for ln in ax.get_lines() if ln.get_label() in result.designs}
+        expected = {}
+        for name, d in result.designs.items():
+            y = np.asarray(d.metrics[metric], dtype=float)
+            if metric == "feel_error":
+                if name == "fws-column":
+                    continue
+                y = np.abs(y)
+            if np.any(np.isfinite(y)):
+                expected[name] = np.where(y > 0, y, np.nan) if logy else y
+        assert list(lines) == list(expected), metric
+        for name, line in lines.items():
+            x, y = line.get_data()
+            np.testing.assert_array_equal(x, result.speeds)
+            np.testing.assert_array_equal(y, expected[name])
+
+
+def test_step_panels_show_every_stable_design(result: SweepResult) -> None:
+    st = result.steps
+    fig = result.plot_steps()
+    axes = np.array(fig.axes).reshape(3, st.speeds.size)
+    for j, v in enumerate(st.speeds):
+        k = int(np.argmin(np.abs(result.speeds - v)))
+        stable = [n for n, d in result.designs.items() if d.poles[k].real.max() < 0]
+        for i, row in enumerate((1, 2, 4)):  # yaw rate, hand-wheel angle, voltage
+            lines = axes[i, j].get_lines()
+            shown = [n for n in stable if row != 4 or result.designs[n].K is not None]
+            assert [ln.get_label() for ln in lines] == shown, (v, row)
+            for ln in lines:
+                x, y = ln.get_data()
+                np.testing.assert_array_equal(x, st.t[j])
+                np.testing.assert_array_equal(y, st.y[ln.get_label()][j, :, row])
+        unstable = [n for n in result.designs if n not in stable]
+        assert all(n in axes[0, j].get_title() for n in unstable)
+
+
+def test_schedule_panel_shows_the_schedule_and_the_fixed_damping(result: SweepResult) -> None:
+    assert result.schedule is not None
+    fig = result.plot_schedule()
+    (ax,) = fig.axes
+    lines = ax.get_lines()
+    x, y = lines[0].get_data()
+    np.testing.assert_array_equal(x, result.speeds)
+    s = result.schedule
+    np.testing.assert_array_equal(y, np.where(s.feasible, s.damping, np.nan))
+    assert lines[-1].get_ydata()[0] == result.fixed_damping
+    assert len(lines) == (2 if s.feasible.all() else 3)
 
 
 # ---------------------------------------------------------------------- the folder

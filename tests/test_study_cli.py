@@ -34,14 +34,14 @@ from rwsteer.cli import main
 from rwsteer.models import DEFAULT_VEHICLE
 from rwsteer.studies import DESIGNS
 from rwsteer.studies import report as report_mod
-from rwsteer.studies.report import FIGURES
+from rwsteer.studies.report import DEFAULT_FORMATS, FIGURES
 from rwsteer.studies.study_cli import ProgressBar
 
 PNG = b"\x89PNG\r\n\x1a\n stand-in"
 SVG = b"<svg xmlns='http://www.w3.org/2000/svg'/>"
 SHORT = ["--speeds", "5:25:5"]
 STUDY_FILES = {"report.html", "table.csv", "table.json", "summary.csv", "metadata.json"} | {
-    f"{stem}.{ext}" for stem, _, _ in FIGURES for ext in ("png", "svg")
+    f"{stem}.{ext}" for stem, _, _ in FIGURES for ext in DEFAULT_FORMATS
 }
 VEHICLE_FILE = Path(rwsteer.models.__file__).parent / "vehicles" / f"{DEFAULT_VEHICLE}.toml"
 RUN_CLI = "import sys; from rwsteer.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -50,7 +50,9 @@ RUN_CLI = "import sys; from rwsteer.cli import main; sys.exit(main(sys.argv[1:])
 @pytest.fixture
 def stand_in_figures(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(
-        report_mod, "render_figures", lambda result: {s: (PNG, SVG) for s, _, _ in FIGURES}
+        report_mod,
+        "render_figures",
+        lambda result, formats, **kw: {s: {"png": PNG, "svg": SVG} for s, _, _ in FIGURES},
     )
 
 
@@ -381,7 +383,9 @@ def test_numeric_casadi_path_has_no_signal_swallowing_conversion() -> None:
 SLOW_WRITER = f"""
 import sys, time
 import rwsteer.studies.report as rep
-rep.render_figures = lambda result: {{s: ({PNG!r}, {SVG!r}) for s, _, _ in rep.FIGURES}}
+rep.render_figures = lambda result, formats, **kw: {{
+    s: {{"png": {PNG!r}, "svg": {SVG!r}}} for s, _, _ in rep.FIGURES
+}}
 _write = rep.write_bytes
 def slow(path, data):
     out = _write(path, data)

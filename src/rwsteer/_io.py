@@ -16,7 +16,7 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -26,6 +26,7 @@ __all__ = [
     "cleanup_partials",
     "figure_bytes",
     "prepare_output_dir",
+    "render_figure",
     "save_figure",
     "staged_output_dir",
     "write_bytes",
@@ -143,21 +144,70 @@ def save_figure(fig: Any, stem: str | Path, formats: Sequence[str] = ("png", "sv
     """Save a matplotlib figure atomically as ``stem.png``, ``stem.svg``, ...
 
     Returns the written paths. SVGs are written without a creation date so that
-    repeated runs give identical files.
+    repeated runs give identical files. The figure is rendered once per format (see
+    :func:`render_figure`).
     """
-    written = []
+    rendered = render_figure(lambda: fig, formats)
+    return [write_bytes(Path(f"{stem}.{fmt}"), rendered[fmt]) for fmt in formats]
+
+
+def render_figure(
+    build: Callable[[], Any],
+    formats: Sequence[str],
+    *,
+    dpi: int = 150,
+    png_dpi: int | None = None,
+    done: Callable[[str], None] | None = None,
+) -> dict[str, bytes]:
+    """Build a matplotlib figure, render it once to each format and let it go.
+
+    The figure pipeline of every study figure: one figure is drawn once per format,
+    never twice for one format, and is not kept. Figures on the Agg canvas (see
+    :func:`rwsteer.studies.plotting.figure`) belong to no pyplot figure manager, so
+    there is nothing to close: dropping the last reference frees the figure. (Clearing
+    it explicitly would rebuild every axes, costing more than the drawing itself.)
+
+    Parameters
+    ----------
+    build
+        Makes the figure (called once).
+    formats
+        Output formats understood by :meth:`matplotlib.figure.Figure.savefig`, e.g.
+        ``("png", "svg")``; each is rendered once, in this order.
+    dpi
+        Resolution of raster formats and of rasterised layers in vector formats [dots
+        per inch].
+    png_dpi
+        Resolution of the PNG when it should differ from ``dpi``.
+    done
+        Called with each format right after it was rendered (progress reporting).
+
+    Returns
+    -------
+    dict
+        Format to the rendered bytes, in the order of ``formats``.
+    """
+    fig = build()
+    out: dict[str, bytes] = {}
     for fmt in formats:
-        written.append(write_bytes(Path(f"{stem}.{fmt}"), figure_bytes(fig, fmt)))
-    return written
+        if fmt not in out:
+            out[fmt] = figure_bytes(fig, fmt, dpi=png_dpi if fmt == "png" and png_dpi else dpi)
+        if done is not None:
+            done(fmt)
+    return out
 
 
 def figure_bytes(fig: Any, fmt: str, *, dpi: int = 150) -> bytes:
-    """A matplotlib figure rendered to bytes; SVGs are reproducible (fixed id salt, no date)."""
+    """A matplotlib figure rendered to bytes; SVGs and PDFs are reproducible (fixed id
+    salt, no creation date)."""
     import matplotlib
 
     buf = io.BytesIO()
     with matplotlib.rc_context({"svg.hashsalt": "rwsteer"}):
-        metadata = {"Date": None} if fmt == "svg" else {}
+        # no creation date in vector formats: identical reruns give identical files
+        metadata: dict[str, None] = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(
+            fmt, {}
+        )
         fig.savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
     return buf.getvalue()
 
