@@ -523,10 +523,20 @@ def _robustness(
     return result
 
 
-_BOX_SIGNS: Final = tuple(
-    (sf, sr) for sf in (-1.0, 0.0, 1.0) for sr in (-1.0, 0.0, 1.0) if (sf, sr) != (0.0, 0.0)
+_BOX_SIGNS: Final = (
+    (1.0, -1.0),
+    (-1.0, -1.0),
+    (-1.0, 1.0),
+    (1.0, 1.0),
+    (0.0, -1.0),
+    (-1.0, 0.0),
+    (1.0, 0.0),
+    (0.0, 1.0),
 )
-"""Perturbation directions ``(C_F, C_R)`` of the robustness box: corners and edge midpoints."""
+"""Perturbation directions ``(C_F, C_R)`` of the robustness box: the corners, then the
+edge midpoints. The order is only that of the checks in :func:`_box_inside`: the corners
+are the extremes of the box, and the oversteering one (more front, less rear grip) fails
+most often, so it comes first."""
 
 
 def _box_inside(
