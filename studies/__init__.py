@@ -19,7 +19,14 @@ from typing import Any
 from .fig2 import Fig2Result, fig2_study
 from .fig4 import Fig4Result, fig4_study
 from .fig5 import Fig5Result, fig5_study
-from .report import render_html, study_metadata, write_study
+from .report import (
+    DEFAULT_FORMATS,
+    FIGURE_FORMATS,
+    check_formats,
+    render_html,
+    study_metadata,
+    write_study,
+)
 from .sweep import (
     DEFAULT_SPEEDS,
     DESIGN_LABELS,
@@ -32,9 +39,11 @@ from .sweep import (
 from .validity import ValidityResult, validity_study
 
 __all__ = [
+    "DEFAULT_FORMATS",
     "DEFAULT_SPEEDS",
     "DESIGNS",
     "DESIGN_LABELS",
+    "FIGURE_FORMATS",
     "METRICS",
     "DesignSweep",
     "Fig2Result",
@@ -42,6 +51,7 @@ __all__ = [
     "Fig5Result",
     "SweepResult",
     "ValidityResult",
+    "check_formats",
     "cli_commands",
     "fig2_study",
     "fig4_study",

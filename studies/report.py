@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Final, Literal, get_args
 
 import numpy as np
@@ -58,11 +59,14 @@ PNG_DPI: Final = 80
 VECTOR_DPI: Final = 150
 """Resolution of the rasterised point layers (the pole clouds) in SVG and PDF."""
 
-FIGURE_COST: Final = {"poles": 3.0, "metrics": 3.0, "steps": 3.0, "schedule": 1.0}
-"""Rough relative rendering cost of each figure, for the progress fractions only."""
+FIGURE_COST: Final = MappingProxyType({"poles": 1.8, "metrics": 1.4, "steps": 1.3, "schedule": 0.2})
+"""Relative time of drawing and rendering each figure to one format (about seconds on the
+default study; the first figure also pays for importing matplotlib), for the progress
+fractions only."""
 
-WRITE_COST: Final = 1.0
-"""Cost of writing every file (in figure units), for the progress fractions only."""
+WRITE_COST: Final = 0.3
+"""Relative time of assembling the report and writing every file (same units as
+:data:`FIGURE_COST`), for the progress fractions only."""
 
 Progress = Callable[[str, float], None]
 """Progress callback ``(stage, fraction done in [0, 1])``."""
@@ -120,7 +124,8 @@ def check_formats(formats: Sequence[str] | str) -> tuple[FigureFormat, ...]:
     ----------
     formats
         Format names (exact, lower case), or one comma-separated string such as
-        ``"png,svg"``. An empty sequence is allowed (no figure files).
+        ``"png,svg"`` (blanks around the commas are ignored). An empty sequence is
+        allowed (no figure files).
 
     Returns
     -------
@@ -133,12 +138,16 @@ def check_formats(formats: Sequence[str] | str) -> tuple[FigureFormat, ...]:
         A name that is not an allowed format (the message names it and the allowed
         ones), a name given twice, or a value that is not a string or sequence of them.
     """
-    items = (
-        [f.strip() for f in formats.split(",") if f.strip()]
-        if isinstance(formats, str)
-        else formats
-    )
     allowed = ", ".join(FIGURE_FORMATS)
+    if isinstance(formats, str):
+        items: list[object] = [f.strip() for f in formats.split(",") if f.strip()]
+    else:
+        try:
+            items = list(formats)
+        except TypeError:
+            raise ParameterError(
+                f"figure formats {formats!r}: expected format names; allowed: {allowed}"
+            ) from None
     seen: list[str] = []
     for f in items:
         if not isinstance(f, str) or f not in FIGURE_FORMATS:
@@ -190,7 +199,7 @@ def render_figures(
         report("figures", 1.0)
         return {}
     stems = _figure_stems(result)
-    total = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * max(len(fmts), 1)
+    total = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * len(fmts)
     done = 0.0
     out: dict[str, dict[str, bytes]] = {}
     for stem, method in stems:

@@ -313,6 +313,7 @@ def test_check_formats_accepts_exact_names_in_a_fixed_order() -> None:
         (("svgz",), "'svgz' is unknown"),
         ("png,.svg", "'.svg' is unknown"),
         ((1,), "figure format 1 is unknown"),
+        (None, "expected format names; allowed: png, svg, pdf"),
         (("png", "svg", "png"), "'png' is given twice"),
     ],
 )
