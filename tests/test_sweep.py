@@ -48,7 +48,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from rwsteer.design import PoleRegion
+from rwsteer.design import DEFAULT_REGION, PoleRegion
 from rwsteer.models import ParameterError, Parameters, linearize
 from rwsteer.models.handling import (
     front_torque_gradient,
@@ -564,6 +564,62 @@ def test_robustness_margin_against_rebuilt_plants(result: SweepResult) -> None:
                     name, float(v), K, rob / 100.0 + 0.02, region, tol=0.0
                 )
                 assert not all(outside), ctx
+
+
+def plain_bisection(
+    A: FloatArray,
+    dF: FloatArray,
+    dR: FloatArray,
+    region: PoleRegion,
+    limit: float,
+    nominal_in: NDArray[np.bool_],
+) -> FloatArray:
+    """The robustness search done the plain way: every speed, all eight perimeter points
+    at every step (what the study's pruned search must reproduce exactly)."""
+    from rwsteer.studies.sweep import ROBUSTNESS_ITERATIONS
+
+    signs = np.array(
+        [(f, r) for f in (-1, 0, 1) for r in (-1, 0, 1) if (f, r) != (0, 0)], dtype=float
+    )
+
+    def ok(delta: FloatArray) -> NDArray[np.bool_]:
+        # all speeds and perimeter points in one stack (N, 8, n, n)
+        shift = (
+            signs[None, :, 0, None, None] * dF[:, None]
+            + signs[None, :, 1, None, None] * dR[:, None]
+        )
+        ev = np.linalg.eigvals(A[:, None] + shift * delta[:, None, None, None])
+        inside: NDArray[np.bool_] = np.all(region.distances(ev) >= 0.0, axis=(1, 2))
+        if region.decay == 0.0:
+            inside &= np.all(ev.real < 0.0, axis=(1, 2))
+        return inside
+
+    lo, hi = np.zeros(A.shape[0]), np.full(A.shape[0], limit)
+    full = ok(hi)
+    for _ in range(ROBUSTNESS_ITERATIONS):
+        mid = 0.5 * (lo + hi)
+        good = ok(mid)
+        lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+    return np.where(nominal_in, np.where(full, limit, lo) * 100.0, np.nan)
+
+
+@pytest.mark.parametrize(
+    "region", [DEFAULT_REGION, PoleRegion(), PoleRegion(decay=0.5, damping=0.3, frequency=9.0)]
+)
+def test_pruned_robustness_search_equals_the_plain_one(
+    result: SweepResult, region: PoleRegion
+) -> None:
+    """Skipping speeds outside the region or robust over the whole box, and stopping at
+    the first failing perimeter point, changes no number."""
+    from rwsteer.studies.sweep import _in_region, _robustness, _stiffness_directions
+
+    for name, d in result.designs.items():
+        dF, dR = _stiffness_directions(name if name in COLUMNS else "sbw", REF, SPEEDS)
+        nominal = _in_region(d.poles, region)
+        np.testing.assert_array_equal(nominal, [region.contains(p) for p in d.poles])
+        got = _robustness(d.A_cl, dF, dR, region, result.robustness_max, nominal)
+        want = plain_bisection(d.A_cl, dF, dR, region, result.robustness_max, nominal)
+        np.testing.assert_array_equal(got, want, err_msg=name)
 
 
 def test_optimal_damping_has_no_margin_by_construction(result: SweepResult) -> None:
