@@ -12,12 +12,13 @@ from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Final, Literal, get_args
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
 from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json, write_text
 from ..models.parameters import ParameterError, parameter_specs
+from .catalog import DEFAULT_FORMATS, FIGURE_FORMATS, FigureFormat
 
 if TYPE_CHECKING:
     from .sweep import SweepResult
@@ -42,15 +43,6 @@ FIGURES: Final = (
     ("schedule", "Damping schedule", "plot_schedule"),
 )
 """Figures of the report: file stem, title, :class:`SweepResult` method."""
-
-FigureFormat = Literal["png", "svg", "pdf"]
-"""A figure file format of the study folder."""
-
-FIGURE_FORMATS: Final[tuple[FigureFormat, ...]] = get_args(FigureFormat)
-"""Every allowed figure format, in the order the files are rendered."""
-
-DEFAULT_FORMATS: Final[tuple[FigureFormat, ...]] = ("png",)
-"""Figure files written by default: the PNGs, which ``report.html`` embeds anyway."""
 
 PNG_DPI: Final = 80
 """Resolution of the PNG figures [dots per inch]: 1200 px across the widest pole map
@@ -255,7 +247,7 @@ def render_html(
         Output of :func:`render_figures` with PNGs (other formats are ignored); the
         PNGs are rendered here when omitted.
     """
-    from .sweep import DESIGN_LABELS, METRICS
+    from .catalog import DESIGN_LABELS, METRICS
 
     figs = render_figures(result, ("png",)) if figures is None else figures
     P = result.params
@@ -416,7 +408,7 @@ def write_study(
     OutputExistsError
         ``out_dir`` is not empty and ``force`` is false.
     """
-    from .sweep import METRICS
+    from .catalog import METRICS
 
     fmts = check_formats(formats)
     report = progress or (lambda stage, fraction: None)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
@@ -28,10 +29,20 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..design.damping import DampingSchedule
 from ..design.emulation import back_emf_damping
-from ..design.methods import METHODS, REGISTRY, check_method, design
+from ..design.methods import REGISTRY, check_method, design
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import GRAVITY, ParameterError, Parameters, validate_speeds
+from .catalog import (
+    COLUMNS,
+    DEFAULT_FORMATS,
+    DESIGN_LABELS,
+    DESIGNS,
+    METRICS,
+    STEER_BY_WIRE,
+    FigureFormat,
+    Metric,
+)
 from .response import SIGNAL_ROWS, closed_loop, expm_batched, propagate_steps, signal_rows
 
 __all__ = [
@@ -47,22 +58,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-COLUMNS: Final = ("fws-column", "rws-column")
-"""The mechanical-column machines compared with the steer-by-wire designs (free control)."""
-
-DESIGNS: Final = (*COLUMNS, *METHODS)
-"""Systems compared by the study, in report order: the columns, then every design method
-of :data:`rwsteer.design.METHODS`."""
-
-DESIGN_LABELS: Final[dict[str, str]] = {
-    "fws-column": "front-steered, mechanical column (feel reference)",
-    "rws-column": "rear-steered, mechanical column",
-    **{m: f"steer-by-wire, {REGISTRY[m].description}" for m in METHODS},
-}
-"""One-line description of each design."""
-
-STEER_BY_WIRE: Final = frozenset(METHODS)
 
 DEFAULT_SPEEDS: Final = np.round(np.arange(1.0, 40.0 + 1e-9, 0.1), 10)
 """Default speed grid: 1 to 40 m/s in steps of 0.1 m/s (391 points)."""
@@ -81,43 +76,6 @@ ROBUSTNESS_ITERATIONS: Final = 12
 
 HUNDRED_DEG: Final = math.radians(100.0)
 
-
-@dataclass(frozen=True)
-class Metric:
-    """Name, unit and meaning of a table column."""
-
-    name: str
-    unit: str
-    description: str
-
-
-METRICS: Final = (
-    Metric("spectral_abscissa", "1/s", "largest real part of the closed-loop poles"),
-    Metric("min_damping_ratio", "1", "smallest damping ratio of the closed-loop poles"),
-    Metric("least_damped_frequency", "rad/s", "natural frequency of the least-damped mode"),
-    Metric("in_region", "bool", "all poles in the pole region"),
-    Metric(
-        "settling_time", "s", "2 % settling time of the yaw rate after a hand-wheel torque step"
-    ),
-    Metric("overshoot", "%", "yaw-rate overshoot of the step response"),
-    Metric("yaw_rate_per_torque", "rad/s per N m", "steady-state yaw rate per hand-wheel torque"),
-    Metric("angle_per_torque", "rad per N m", "steady-state hand-wheel angle per torque"),
-    Metric(
-        "torque_gradient", "N m/g", "steady-state hand-wheel torque per g of lateral acceleration"
-    ),
-    Metric("on_centre_stiffness", "N m/rad", "steady-state hand-wheel torque per hand-wheel angle"),
-    Metric(
-        "steering_sensitivity", "g/100deg", "lateral acceleration per 100 degrees of hand wheel"
-    ),
-    Metric("feel_error", "%", "torque-gradient error against the front-steered reference"),
-    Metric("peak_voltage", "V", "peak motor voltage in the step response"),
-    Metric("peak_current", "A", "peak motor current in the step response"),
-    Metric("within_supply", "bool", "peak voltage within the supply voltage U_max"),
-    Metric(
-        "robustness", "%", "largest ± cornering-stiffness mismatch keeping the poles in the region"
-    ),
-)
-"""Columns of the study table, in order."""
 
 Progress = Callable[[str, float], None]
 """Progress callback ``(stage, fraction done in [0, 1])``."""
@@ -298,6 +256,24 @@ class SweepResult:
         from .report import render_html
 
         return render_html(self, metadata=metadata)
+
+    def write(
+        self,
+        out_dir: str | Path,
+        *,
+        force: bool = False,
+        metadata: dict[str, Any] | None = None,
+        formats: Sequence[FigureFormat] | str = DEFAULT_FORMATS,
+        progress: Progress | None = None,
+    ) -> list[Path]:
+        """Write the report folder (see :func:`rwsteer.studies.write_study`); returns the
+        paths written."""
+        from .report import write_study
+
+        names = write_study(
+            self, out_dir, force=force, metadata=metadata, formats=formats, progress=progress
+        )
+        return [Path(out_dir) / name for name in names]
 
 
 def _ranges(speeds: FloatArray, mask: NDArray[np.bool_]) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Final
 
-from ._args import CliError, add_region_arg, add_vehicle_args, params_from_args, parse_speeds
+from ._args import add_region_arg, add_vehicle_args, params_from_args, parse_speeds
 
 NAME: Final = "study"
 HELP: Final = "compare the designs across speed and write a report"
@@ -53,18 +53,6 @@ def _default_out(vehicle: str) -> str:
     while Path(out).exists():
         k += 1
         out = f"{base}-{k}"
-    return out
-
-
-def _formats(text: str) -> tuple[str, ...]:
-    from rwsteer.studies import FIGURE_FORMATS
-
-    out = tuple(f.strip() for f in text.split(",") if f.strip())
-    bad = [f for f in out if f not in FIGURE_FORMATS]
-    if bad or not out:
-        raise CliError(
-            f"--formats {text!r}: allowed: a comma-separated subset of {','.join(FIGURE_FORMATS)}"
-        )
     return out
 
 
@@ -117,7 +105,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the study, write the report folder and print a summary; returns 0."""
     from rwsteer._io import OutputExistsError
-    from rwsteer.studies import DEFAULT_SPEEDS, speed_sweep, study_metadata, write_study
+    from rwsteer.studies import (
+        DEFAULT_SPEEDS,
+        check_formats,
+        speed_sweep,
+        study_metadata,
+        write_study,
+    )
 
     from ._args import region_from_args
 
@@ -125,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     speeds = parse_speeds(args.speeds) if args.speeds else DEFAULT_SPEEDS
     region = region_from_args(args.region)
-    formats = _formats(args.formats)
+    formats = check_formats(args.formats)
     out = args.out or _default_out(args.vehicle)
     out_path = Path(out)
     if out_path.exists() and any(out_path.iterdir()) and not args.force:

@@ -1,0 +1,87 @@
+"""What the study compares and reports: the design names and the table's metrics.
+
+Kept apart from :mod:`rwsteer.studies.sweep` (the computation) so that the report and
+the figures, which only read them, do not import the computation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final, Literal, get_args
+
+from ..design.methods import METHODS, REGISTRY
+
+__all__ = [
+    "COLUMNS",
+    "DEFAULT_FORMATS",
+    "DESIGNS",
+    "DESIGN_LABELS",
+    "FIGURE_FORMATS",
+    "METRICS",
+    "STEER_BY_WIRE",
+    "FigureFormat",
+    "Metric",
+]
+
+COLUMNS: Final = ("fws-column", "rws-column")
+"""The mechanical-column machines compared with the steer-by-wire designs (free control)."""
+
+DESIGNS: Final = (*COLUMNS, *METHODS)
+"""Systems compared by the study, in report order: the columns, then every design method
+of :data:`rwsteer.design.METHODS`."""
+
+DESIGN_LABELS: Final[dict[str, str]] = {
+    "fws-column": "front-steered, mechanical column (feel reference)",
+    "rws-column": "rear-steered, mechanical column",
+    **{m: f"steer-by-wire, {REGISTRY[m].description}" for m in METHODS},
+}
+"""One-line description of each design."""
+
+STEER_BY_WIRE: Final = frozenset(METHODS)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """Name, unit and meaning of a table column."""
+
+    name: str
+    unit: str
+    description: str
+
+
+METRICS: Final = (
+    Metric("spectral_abscissa", "1/s", "largest real part of the closed-loop poles"),
+    Metric("min_damping_ratio", "1", "smallest damping ratio of the closed-loop poles"),
+    Metric("least_damped_frequency", "rad/s", "natural frequency of the least-damped mode"),
+    Metric("in_region", "bool", "all poles in the pole region"),
+    Metric(
+        "settling_time", "s", "2 % settling time of the yaw rate after a hand-wheel torque step"
+    ),
+    Metric("overshoot", "%", "yaw-rate overshoot of the step response"),
+    Metric("yaw_rate_per_torque", "rad/s per N m", "steady-state yaw rate per hand-wheel torque"),
+    Metric("angle_per_torque", "rad per N m", "steady-state hand-wheel angle per torque"),
+    Metric(
+        "torque_gradient", "N m/g", "steady-state hand-wheel torque per g of lateral acceleration"
+    ),
+    Metric("on_centre_stiffness", "N m/rad", "steady-state hand-wheel torque per hand-wheel angle"),
+    Metric(
+        "steering_sensitivity", "g/100deg", "lateral acceleration per 100 degrees of hand wheel"
+    ),
+    Metric("feel_error", "%", "torque-gradient error against the front-steered reference"),
+    Metric("peak_voltage", "V", "peak motor voltage in the step response"),
+    Metric("peak_current", "A", "peak motor current in the step response"),
+    Metric("within_supply", "bool", "peak voltage within the supply voltage U_max"),
+    Metric(
+        "robustness", "%", "largest ± cornering-stiffness mismatch keeping the poles in the region"
+    ),
+)
+"""Columns of the study table, in order."""
+
+FigureFormat = Literal["png", "svg", "pdf"]
+"""A figure file format of the study folder."""
+
+FIGURE_FORMATS: Final[tuple[FigureFormat, ...]] = get_args(FigureFormat)
+"""Every allowed figure format, in the order the files are rendered."""
+
+DEFAULT_FORMATS: Final[tuple[FigureFormat, ...]] = ("png",)
+"""Figure files written by default: the PNGs, which ``report.html`` embeds anyway."""
