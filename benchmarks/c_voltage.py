@@ -22,14 +22,17 @@ import sys
 import tempfile
 from pathlib import Path
 
-from rwsteer.design.export_c import EXPORT_METHODS, EXPORT_REALS, export_c
+from rwsteer.design import Method
+from rwsteer.design.export_c import EXPORT_METHODS, EXPORT_REALS, CReal, export_c
 from rwsteer.models import Parameters
 
 DRIVER = Path(__file__).resolve().parent / "c_voltage_driver.c"
 FLAGS = ("-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2")
 
 
-def time_method(method: str, real: str, calls: int, repeats: int, work: Path, cc: str) -> float:
+def time_method(
+    method: Method, real: CReal, calls: int, repeats: int, work: Path, cc: str
+) -> float:
     """Nanoseconds per call (best of ``repeats`` runs of ``calls`` calls)."""
     folder = work / f"{method}-{real}"
     export_c(method, Parameters.reference(), folder, real=real)

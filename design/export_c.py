@@ -41,7 +41,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, Literal, get_args
 
 import casadi as ca
 import numpy as np
@@ -68,6 +68,7 @@ __all__ = [
     "EXPORT_METHODS",
     "EXPORT_REALS",
     "STATUS_FLAGS",
+    "CReal",
     "UnstableExportWarning",
     "check_prefix",
     "export_c",
@@ -78,7 +79,10 @@ FloatArray = NDArray[np.float64]
 EXPORT_METHODS: Final = METHODS
 """Designs :func:`export_c` can export: every :data:`rwsteer.design.METHODS`."""
 
-EXPORT_REALS: Final = ("double", "float")
+CReal = Literal["double", "float"]
+"""C floating type of an export."""
+
+EXPORT_REALS: Final[tuple[CReal, ...]] = get_args(CReal)
 """C floating types of the exported interface."""
 
 DEFAULT_EXPORT_SPEEDS: Final = tuple(1.0 + 0.5 * k for k in range(59))
@@ -650,16 +654,16 @@ def _refuse_non_empty(out_dir: Path, force: bool) -> None:
 
 
 def export_c(
-    method: str,
+    method: Method,
     params: Parameters,
     out_dir: str | Path,
     *,
     speeds: ArrayLike = DEFAULT_EXPORT_SPEEDS,
     damping: float | None = None,
     region: PoleRegion | str | None = None,
-    real: str = "double",
+    real: CReal = "double",
     prefix: str = "rwsteer",
-    convention: str = "iso",
+    convention: Convention = "iso",
     back_emf_compensation: bool = True,
     force: bool = False,
 ) -> list[Path]:

@@ -51,7 +51,7 @@ SystemName = Literal[
 ]
 """Names of the linear systems (the ``--system`` choices of ``rwsteer linearize``)."""
 
-SYSTEMS: Final[tuple[str, ...]] = get_args(SystemName)
+SYSTEMS: Final[tuple[SystemName, ...]] = get_args(SystemName)
 
 Convention = Literal["iso", "paper"]
 """Rear-steering sign convention: ``"iso"`` is ``δ_R = −θ/i_S``, ``"paper"`` is ``δ_R = +θ/i_S``."""

@@ -45,6 +45,7 @@ from rwsteer.cli import export as cli_export
 from rwsteer.design import (
     DEFAULT_REGION,
     back_emf_damping,
+    check_method,
     damping_schedule,
     emulation_gain_function,
     feel_lqr_design,
@@ -54,7 +55,9 @@ from rwsteer.design._c_templates import c_literal
 from rwsteer.design.export_c import (
     C99_KEYWORDS,
     DEFAULT_EXPORT_SPEEDS,
+    EXPORT_REALS,
     STATUS_FLAGS,
+    CReal,
     UnstableExportWarning,
     check_prefix,
     export_c,
@@ -212,7 +215,16 @@ def references() -> dict[str, FloatArray]:
 
 def _export(method: str, real: str, folder: Path) -> list[Path]:
     damping = FEEL_DAMPING if method == "feel-lqr" else None
-    return export_c(method, REF, folder, speeds=SPEEDS, damping=damping, real=real)
+    return export_c(
+        check_method(method), REF, folder, speeds=SPEEDS, damping=damping, real=_real(real)
+    )
+
+
+def _real(real: str) -> CReal:
+    for r in EXPORT_REALS:
+        if r == real:
+            return r
+    raise ValueError(real)
 
 
 @pytest.fixture(scope="session")
@@ -788,8 +800,8 @@ def test_custom_prefix_names_every_symbol_and_file(tmp_path: Path) -> None:
 def test_bad_arguments_are_refused(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cases: list[tuple[Callable[[], object], str]] = [
-        (lambda: export_c("pid", REF, out), "method"),
-        (lambda: export_c("lqr", REF, out, real="half"), "real"),
+        (lambda: export_c("pid", REF, out), "method"),  # type: ignore[arg-type]
+        (lambda: export_c("lqr", REF, out, real="half"), "real"),  # type: ignore[arg-type]
         (lambda: export_c("lqr", REF, out, damping=1.0), "damping is not used"),
         (lambda: export_c("emulation", REF, out, region="decay=1"), "region is not used"),
         (lambda: export_c("emulation", REF, out, damping=-1.0), "damping"),
@@ -797,7 +809,7 @@ def test_bad_arguments_are_refused(tmp_path: Path) -> None:
         (lambda: export_c("lqr", REF, out, speeds=[10.0]), "at least 2"),
         (lambda: export_c("lqr", REF, out, speeds=[10.0, 5.0]), "strictly increasing"),
         (lambda: export_c("lqr", REF, out, speeds=[0.0, 5.0]), "speed"),
-        (lambda: export_c("lqr", REF, out, convention="left"), "convention"),
+        (lambda: export_c("lqr", REF, out, convention="left"), "convention"),  # type: ignore[arg-type]
         (
             lambda: export_c("lqr", REF, out, speeds=[10.0, 10.0 + 1e-9], real="float"),
             "float",
