@@ -148,7 +148,6 @@ def run(args: argparse.Namespace) -> int:
             formats=formats,
             progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
         )
-        bar("done", 1.0)
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
