@@ -294,7 +294,7 @@ def _candidates(
     N = p0.shape[0]
     pts = [_decay_line_points(p0, q, region.decay, gamma)]
     direct = [-region.decay, 0.0]
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         pts.append(_damping_ray_points(p0, q, math.pi - region.sector_angle, gamma))
     if math.isfinite(region.frequency):
         pts.append(_frequency_circle_points(p0, q, region.frequency))

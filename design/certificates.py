@@ -219,7 +219,7 @@ _VERIFIED: Final = (
 # ====================================================================== input checks
 def _active_parts(region: PoleRegion) -> tuple[str, ...]:
     parts = ["decay"]
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         parts.append("sector")
     if math.isfinite(region.frequency):
         parts.append("disk")
@@ -285,7 +285,7 @@ def _lmi_matrices_batch(A: FloatArray, P: FloatArray, region: PoleRegion) -> dic
     AP = A @ P
     APt = np.swapaxes(AP, -1, -2)
     out = {"decay": _sym(AP + APt + 2.0 * region.decay * P)}
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         s, c = math.sin(region.sector_angle), math.cos(region.sector_angle)
         X, Y = AP + APt, AP - APt
         top = np.concatenate([s * X, c * Y], axis=-1)
@@ -315,7 +315,7 @@ def _lmi_max_eigs(A: FloatArray, P: FloatArray, region: PoleRegion) -> dict[str,
     APt = np.swapaxes(AP, -1, -2)
     X, Y = AP + APt, AP - APt  # exactly symmetric and exactly skew in floating point
     out = {"decay": np.linalg.eigvalsh(X + 2.0 * region.decay * P)[:, -1]}
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         s, c = math.sin(region.sector_angle), math.cos(region.sector_angle)
         out["sector"] = np.linalg.eigvalsh(s * X - 1j * c * Y)[:, -1]
     if math.isfinite(region.frequency):
@@ -329,7 +329,7 @@ def _lmi_max_eigs(A: FloatArray, P: FloatArray, region: PoleRegion) -> dict[str,
 def _scale_factors(norm_A: FloatArray, region: PoleRegion) -> dict[str, FloatArray]:
     """``scale / ‖P‖₂`` of each active part (the size of the LMI terms per unit ``P``)."""
     out = {"decay": 2.0 * (norm_A + region.decay)}
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         out["sector"] = 2.0 * norm_A
     if math.isfinite(region.frequency):
         out["disk"] = region.frequency + norm_A
@@ -828,7 +828,7 @@ def _slacks(poles: ComplexArray, region: PoleRegion) -> dict[str, FloatArray]:
     """Signed slack of each pole to each active part [1/s] (> 0 inside), ``(N, n)`` each."""
     x, y = poles.real, np.abs(poles.imag)
     out = {"decay": -x - region.decay}
-    if region.damping > 0.0:
+    if region.damping_ratio > 0.0:
         th = region.sector_angle
         out["sector"] = -(x * math.sin(th) + y * math.cos(th))
     if math.isfinite(region.frequency):
@@ -858,7 +858,7 @@ def _part_text(part: str, region: PoleRegion) -> str:
             return "stability limit Re s = 0"
         return f"decay limit Re s = -{region.decay:g}"
     if part == "sector":
-        return f"damping sector zeta = {region.damping:g}"
+        return f"damping sector zeta = {region.damping_ratio:g}"
     return f"frequency disk |s| = {region.frequency:g} rad/s"
 
 

@@ -106,7 +106,7 @@ def _boundary_candidates(
     w = _real_roots(F, nonnegative=True, rmax=rmax)
     cands += candidates_on_curve(p0, q, -region.decay + 1j * w)
     # damping ray s = ρ e^{jψ}, ψ = π − arccos ζ
-    if region.damping > 0:
+    if region.damping_ratio > 0:
         e = complex(
             math.cos(math.pi - region.sector_angle), math.sin(math.pi - region.sector_angle)
         )

@@ -4,7 +4,7 @@ A :class:`PoleRegion` is the intersection of up to three convex sets of the comp
 plane, each switched off by its neutral value:
 
 * minimum decay ``σ`` (``decay``): ``Re s ≤ −σ`` (``σ = 0`` asks for stability only);
-* minimum damping ratio ``ζ`` (``damping``): ``Re s ≤ −ζ |s|``, a sector of half-angle
+* minimum damping ratio ``ζ`` (``damping_ratio``): ``Re s ≤ −ζ |s|``, a sector of half-angle
   ``arccos ζ`` about the negative real axis (``ζ = 0`` is off);
 * maximum natural frequency ``ω`` (``frequency``): ``|s| ≤ ω`` (``ω = ∞`` is off).
 
@@ -36,20 +36,20 @@ class PoleRegion:
     decay : float
         Minimum decay rate ``σ`` [1/s], ``≥ 0``; poles must satisfy ``Re s ≤ −σ``.
         With ``σ = 0`` the check is strict (``Re s < 0``): marginal poles are not stable.
-    damping : float
+    damping_ratio : float
         Minimum damping ratio ``ζ`` in ``[0, 1)``; ``0`` switches the limit off.
     frequency : float
         Maximum natural frequency ``ω`` [rad/s], ``> 0``; ``math.inf`` switches it off.
     """
 
     decay: float = 0.0
-    damping: float = 0.0
+    damping_ratio: float = 0.0
     frequency: float = math.inf
 
     def __post_init__(self) -> None:
         decay = _validate.nonnegative("region decay", self.decay, "1/s")
-        damping = _validate.bounded(
-            "region damping", self.damping, low=0.0, high=1.0, low_inclusive=True
+        damping_ratio = _validate.bounded(
+            "region damping_ratio", self.damping_ratio, low=0.0, high=1.0, low_inclusive=True
         )
         frequency = _validate.real(
             "region frequency",
@@ -58,7 +58,11 @@ class PoleRegion:
             allowed="> 0 (inf switches the limit off)",
             finite=False,
         )
-        for name, value in (("decay", decay), ("damping", damping), ("frequency", frequency)):
+        for name, value in (
+            ("decay", decay),
+            ("damping_ratio", damping_ratio),
+            ("frequency", frequency),
+        ):
             object.__setattr__(self, name, value)
         if math.isnan(self.frequency) or self.frequency <= 0.0:
             raise ParameterError(
@@ -75,7 +79,7 @@ class PoleRegion:
     @property
     def sector_angle(self) -> float:
         """Half-angle of the damping sector about the negative real axis [rad]."""
-        return math.acos(self.damping)
+        return math.acos(self.damping_ratio)
 
     def distances(self, poles: ArrayLike) -> NDArray[np.float64]:
         """Signed distance of each pole to the region boundary [1/s].
@@ -98,7 +102,7 @@ class PoleRegion:
         s = np.asarray(poles, dtype=complex)
         d_half = -s.real - self.decay  # >0 inside
         slacks = [d_half]
-        if self.damping > 0.0:
+        if self.damping_ratio > 0.0:
             theta = self.sector_angle
             rho = np.abs(s)
             phi = np.arctan2(np.abs(s.imag), -s.real)  # angle from the negative real axis
@@ -167,45 +171,56 @@ class PoleRegion:
         return ok
 
     def as_dict(self) -> dict[str, float | None]:
-        """``{"decay": σ, "damping": ζ, "frequency": ω}`` with ``None`` for ``ω = ∞`` (JSON)."""
+        """``{"decay": σ, "damping_ratio": ζ, "frequency": ω}``, ``None`` for ``ω = ∞`` (JSON)."""
         return {
             "decay": self.decay,
-            "damping": self.damping,
+            "damping_ratio": self.damping_ratio,
             "frequency": None if math.isinf(self.frequency) else self.frequency,
         }
 
     def describe(self) -> str:
         """Short text form, e.g. ``'Re s <= -0.5, zeta >= 0.3, |s| <= 50'``."""
         parts = [f"Re s <= -{self.decay:g}" if self.decay > 0 else "Re s < 0"]
-        if self.damping > 0:
-            parts.append(f"zeta >= {self.damping:g}")
+        if self.damping_ratio > 0:
+            parts.append(f"zeta >= {self.damping_ratio:g}")
         if math.isfinite(self.frequency):
             parts.append(f"|s| <= {self.frequency:g} rad/s")
         return ", ".join(parts)
 
 
-DEFAULT_REGION = PoleRegion(decay=0.2, damping=0.2)
+DEFAULT_REGION = PoleRegion(decay=0.2, damping_ratio=0.2)
 """Default design region: every mode decays with a time constant of at most 5 s and has
 a damping ratio of at least 0.2 (a step overshoot of at most about 53 %). On the
 reference machine the emulation law reaches it with synthetic damping from 0.14
 N m s/rad at 2 m/s to 14 N m s/rad at 40 m/s."""
 
-_REGION_KEYS = ("decay", "damping", "frequency")
+_REGION_KEYS = ("decay", "damping_ratio", "frequency")
+_REGION_SYNONYMS = {"zeta": "damping_ratio"}
+_REFUSED_KEYS = {
+    "damping": (
+        "region key 'damping' is ambiguous (damping is N m s/rad elsewhere); "
+        "the damping-ratio limit is damping_ratio=Z (or zeta=Z)"
+    ),
+}
 
 
 def parse_region(text: str, *, base: PoleRegion | None = None) -> PoleRegion:
-    """Parse ``decay=S,damping=Z,frequency=W`` (any subset, any order) into a region.
+    """Parse ``decay=S,damping_ratio=Z,frequency=W`` (any subset, any order) into a region.
 
     The keys given override those of ``base``; the others keep ``base``'s values
     (``PoleRegion()``, i.e. plain stability, when ``base`` is omitted; the command line
     passes :data:`DEFAULT_REGION`). ``frequency=inf`` switches the frequency limit off.
+    ``zeta`` is a synonym of ``damping_ratio`` (giving both is giving the key twice).
+    The key ``damping`` is refused with a hint: elsewhere in the toolkit damping is the
+    synthetic viscous friction in N m s/rad, not a ratio.
 
     Raises
     ------
     ParameterError
-        Unknown keys, repeated keys, non-numbers or inadmissible values.
+        Unknown or refused keys, repeated keys, non-numbers or inadmissible values.
     """
     values: dict[str, float] = {}
+    spelled: dict[str, str] = {}  # field -> the key that gave it (zeta or damping_ratio)
     for item in (x.strip() for x in text.split(",")):
         if not item:
             continue
@@ -213,14 +228,19 @@ def parse_region(text: str, *, base: PoleRegion | None = None) -> PoleRegion:
         key = key.strip()
         if not sep:
             raise ParameterError(f"region item {item!r}: expected KEY=VALUE")
-        if key not in _REGION_KEYS:
-            raise ParameterError(
-                f"region key {key!r} is unknown; allowed: {', '.join(_REGION_KEYS)}"
-            )
-        if key in values:
-            raise ParameterError(f"region key {key!r} is given twice")
+        if key in _REFUSED_KEYS:
+            raise ParameterError(_REFUSED_KEYS[key])
+        field = _REGION_SYNONYMS.get(key, key)
+        if field not in _REGION_KEYS:
+            allowed = ", ".join((*_REGION_KEYS, *_REGION_SYNONYMS))
+            raise ParameterError(f"region key {key!r} is unknown; allowed: {allowed}")
+        if field in values:
+            first = spelled[field]
+            both = "" if first == key else f" (as {first!r} and {key!r}, the same limit)"
+            raise ParameterError(f"region key {field!r} is given twice{both}")
+        spelled[field] = key
         try:
-            values[key] = float(val)
+            values[field] = float(val)
         except ValueError:
             raise ParameterError(f"region {key} = {val.strip()!r} is not a number") from None
     start = PoleRegion() if base is None else base

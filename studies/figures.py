@@ -142,13 +142,13 @@ def plot_metrics(result: SweepResult) -> Any:
                 linewidth=0.8,
                 label="region decay limit",
             )
-        if metric == "min_damping_ratio" and result.region.damping > 0:
+        if metric == "min_damping_ratio" and result.region.damping_ratio > 0:
             ax.axhline(
-                result.region.damping,
+                result.region.damping_ratio,
                 color="tab:red",
                 linestyle="--",
                 linewidth=0.8,
-                label="region damping limit",
+                label="region damping-ratio limit",
             )
         if metric == "peak_voltage":
             ax.set_title(

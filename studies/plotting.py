@@ -137,13 +137,13 @@ def draw_region(ax: Any, region: PoleRegion, *, extent: float) -> None:
     kw = {"color": "tab:red", "linewidth": 1.2, "linestyle": "--", "zorder": 2}
     if region.decay > 0:
         ax.axvline(-region.decay, label=f"decay limit Re s = -{region.decay:g}", **kw)
-    if region.damping > 0:
+    if region.damping_ratio > 0:
         th = region.sector_angle
         r = np.array([0.0, extent])
         ax.plot(
             -r * math.cos(th),
             r * math.sin(th),
-            label=f"damping limit zeta = {region.damping:g}",
+            label=f"damping limit zeta = {region.damping_ratio:g}",
             **kw,
         )
         ax.plot(-r * math.cos(th), -r * math.sin(th), **kw)

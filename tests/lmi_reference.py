@@ -22,8 +22,8 @@ FloatArray = NDArray[np.float64]
 def characteristic(region: PoleRegion) -> dict[str, tuple[FloatArray, FloatArray]]:
     """``(L, M)`` of each active part, ``f(s) = L + M s + Mᵀ s̄`` (written from the theory)."""
     parts = {"decay": (np.array([[2.0 * region.decay]]), np.array([[1.0]]))}
-    if region.damping > 0:
-        th = math.acos(region.damping)
+    if region.damping_ratio > 0:
+        th = math.acos(region.damping_ratio)
         s, c = math.sin(th), math.cos(th)
         parts["sector"] = (np.zeros((2, 2)), np.array([[s, c], [-c, s]]))
     if math.isfinite(region.frequency):

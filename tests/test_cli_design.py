@@ -73,7 +73,7 @@ def design_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, Any
 def region_of(doc: dict[str, Any]) -> PoleRegion:
     r = doc["region"]
     freq = math.inf if r["frequency"] is None else r["frequency"]
-    return PoleRegion(decay=r["decay"], damping=r["damping"], frequency=freq)
+    return PoleRegion(decay=r["decay"], damping_ratio=r["damping_ratio"], frequency=freq)
 
 
 def jacobi_max_eig(M: FloatArray) -> float:
@@ -91,8 +91,8 @@ def region_lmis(A: FloatArray, P: FloatArray, region: PoleRegion) -> list[FloatA
     """Chilali–Gahinet matrices written out from the region's definition."""
     AP = A @ P
     mats = [AP + AP.T + 2.0 * region.decay * P]
-    if region.damping > 0:
-        th = math.acos(region.damping)
+    if region.damping_ratio > 0:
+        th = math.acos(region.damping_ratio)
         X, Y = AP + AP.T, AP - AP.T
         mats.append(
             np.block([[math.sin(th) * X, math.cos(th) * Y], [-math.cos(th) * Y, X * math.sin(th)]])
@@ -164,7 +164,7 @@ def test_json_keys_are_those_of_the_issue(
     assert doc["states"] == ["beta", "r", "phi_dot", "phi"]
     assert doc["input"] == "u"
     assert Parameters.from_mapping(doc["parameters"]) == REF
-    assert doc["region"] == {"decay": 0.2, "damping": 0.2, "frequency": None}
+    assert doc["region"] == {"decay": 0.2, "damping_ratio": 0.2, "frequency": None}
     assert [r["speed"] for r in doc["results"]] == [10.0, 20.0]
     # optimal-damping adds whether the region is reachable at all (issue: "say so").
     extra = {"region_feasible"} if method == "optimal-damping" else set()
@@ -308,9 +308,9 @@ def test_region_option(capsys: pytest.CaptureFixture[str]) -> None:
         "--speed",
         "12",
         "--region",
-        "decay=0.3,damping=0.35,frequency=30",
+        "decay=0.3,damping_ratio=0.35,frequency=30",
     )
-    assert doc["region"] == {"decay": 0.3, "damping": 0.35, "frequency": 30.0}
+    assert doc["region"] == {"decay": 0.3, "damping_ratio": 0.35, "frequency": 30.0}
     region = region_of(doc)
     row = doc["results"][0]
     sched = damping_schedule(REF, [12.0], region)
@@ -325,8 +325,8 @@ def test_frequency_limit_is_checked(capsys: pytest.CaptureFixture[str]) -> None:
     # The emulation loop at 10 m/s with the default damping has a real pole near −19 1/s:
     # inside decay=0.2,damping=0.2 but outside the disk |s| <= 10.
     base = ("--method", "emulation", "--speed", "10")
-    inside = design_json(capsys, *base, "--region", "decay=0.2,damping=0.2")["results"][0]
-    doc = design_json(capsys, *base, "--region", "decay=0.2,damping=0.2,frequency=10")
+    inside = design_json(capsys, *base, "--region", "decay=0.2,damping_ratio=0.2")["results"][0]
+    doc = design_json(capsys, *base, "--region", "decay=0.2,damping_ratio=0.2,frequency=10")
     row = doc["results"][0]
     poles = np.array([complex(a, b) for a, b in row["poles"]])
     assert np.abs(poles).max() > 10.0  # independently outside the disk
@@ -420,7 +420,7 @@ def test_unstable_emulation_loop_is_never_certified(capsys: pytest.CaptureFixtur
     assert np.linalg.eigvals(A_cl).real.max() > 0.0  # independently unstable
     base = ("--method", "emulation", "--speed", "20", "--damping", "0")
     # Plain stability: the solver proves the Lyapunov LMI infeasible.
-    doc = design_json(capsys, *base, "--region", "decay=0,damping=0")
+    doc = design_json(capsys, *base, "--region", "decay=0,damping_ratio=0")
     row = doc["results"][0]
     assert row["damping"] == 0.0 and row["in_region"] is False
     assert row["certificate"]["status"] == "infeasible"
@@ -513,7 +513,9 @@ def test_table_marks_a_design_outside_the_region(capsys: pytest.CaptureFixture[s
         ["--method", "emulation", "--speed", "10", "--region", "decay=abc"],
         ["--method", "emulation", "--speed", "10", "--region", "speed=3"],
         ["--method", "emulation", "--speed", "10", "--region", "decay"],
-        ["--method", "emulation", "--speed", "10", "--region", "damping=1.5"],
+        ["--method", "emulation", "--speed", "10", "--region", "damping_ratio=1.5"],
+        ["--method", "emulation", "--speed", "10", "--region", "decay=0.2,damping=0.2"],
+        ["--method", "emulation", "--speed", "10", "--region", "zeta=0.2,damping_ratio=0.2"],
         ["--method", "emulation", "--speed", "10", "--region", "decay=0.2,decay=0.3"],
         ["--method", "emulation", "--speed", "10", "--damping", "-1"],
         ["--method", "feel-lqr", "--speed", "10", "--damping", "nan"],
@@ -552,7 +554,15 @@ def sampled_true_closed_loops(
 
 
 def test_certify_fixed_damping(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["certify", "--speeds", "5:20:1", "--damping", "2", "--region", "decay=0.1,damping=0"]
+    argv = [
+        "certify",
+        "--speeds",
+        "5:20:1",
+        "--damping",
+        "2",
+        "--region",
+        "decay=0.1,damping_ratio=0",
+    ]
     code, out, err = run(capsys, *argv)
     assert code == 0, err
     lines = out.splitlines()
@@ -603,12 +613,12 @@ def test_certify_infeasible_design_exits_1(capsys: pytest.CaptureFixture[str]) -
     # d = 0 misses the decay limit at every speed: one piece (min width 8 > 15/2 m/s),
     # so one solve.
     argv = ["certify", "--speeds", "5:20:1", "--damping", "0", "--min-width", "8"]
-    code, out, err = run(capsys, *argv, "--region", "decay=0.1,damping=0")
+    code, out, err = run(capsys, *argv, "--region", "decay=0.1,damping_ratio=0")
     assert code == 1 and err == ""
     rows = [ln.split() for ln in out.splitlines()[2:]]
     assert len(rows) == 1 and rows[0][2] in ("infeasible", "not-certified")
     assert rows[0][2] == "infeasible"
-    code, out, _ = run(capsys, *argv, "--region", "decay=0.1,damping=0", "--json")
+    code, out, _ = run(capsys, *argv, "--region", "decay=0.1,damping_ratio=0", "--json")
     assert code == 1
     cert = json.loads(out)["certificate"]
     assert cert["status"] == "infeasible" and cert["n_solves"] == 1
@@ -624,7 +634,15 @@ def test_certify_infeasible_design_exits_1(capsys: pytest.CaptureFixture[str]) -
 def test_certify_reports_the_failing_sub_intervals(capsys: pytest.CaptureFixture[str]) -> None:
     # Damping 0.15 stabilises the nominal loop at low speed only (d_stable(10) ≈ 0.089,
     # d_stable(20) ≈ 0.19): the high-speed end is not certified, exit status 1.
-    argv = ["certify", "--speeds", "5:20:1", "--damping", "0.15", "--region", "decay=0,damping=0"]
+    argv = [
+        "certify",
+        "--speeds",
+        "5:20:1",
+        "--damping",
+        "0.15",
+        "--region",
+        "decay=0,damping_ratio=0",
+    ]
     code, out, _ = run(capsys, *argv, "--min-width", "3", "--json")
     assert code == 1
     cert = json.loads(out)["certificate"]
@@ -653,16 +671,16 @@ def test_certify_schedule(capsys: pytest.CaptureFixture[str]) -> None:
         "--speeds",
         "5:7:1",
         "--schedule",
-        "decay=0.25,damping=0.25",
+        "decay=0.25,damping_ratio=0.25",
         "--region",
-        "decay=0.2,damping=0.2",
+        "decay=0.2,damping_ratio=0.2",
         "--min-width",
         "1",
         "--json",
     ]
     code, out, err = run(capsys, *argv)
     doc = json.loads(out)
-    sched = damping_schedule(REF, [5.0, 6.0, 7.0], PoleRegion(decay=0.25, damping=0.25))
+    sched = damping_schedule(REF, [5.0, 6.0, 7.0], PoleRegion(decay=0.25, damping_ratio=0.25))
     assert doc["damping"] is None
     assert doc["schedule"]["speeds"] == [5.0, 6.0, 7.0]
     np.testing.assert_array_equal(doc["schedule"]["damping"], sched.damping)
@@ -670,7 +688,7 @@ def test_certify_schedule(capsys: pytest.CaptureFixture[str]) -> None:
     # A schedule designed for a tighter region certifies on pieces of 1 m/s (3 solves).
     assert code == 0, err
     assert cert["status"] == "certified" and cert["n_solves"] <= 3
-    region = PoleRegion(decay=0.2, damping=0.2)
+    region = PoleRegion(decay=0.2, damping_ratio=0.2)
     for piece in cert["intervals"]:
         assert piece["status"] == "certified"
         P = np.array(piece["P"])
@@ -692,7 +710,9 @@ def test_certify_schedule(capsys: pytest.CaptureFixture[str]) -> None:
         ["--speeds", "5:5:1", "--damping", "1"],
         ["--speeds", "5:20", "--damping", "1"],
         ["--speeds", "5:20:1", "--damping", "-1"],
-        ["--speeds", "5:20:1", "--damping", "1", "--region", "zeta=0.2"],
+        ["--speeds", "5:20:1", "--damping", "1", "--region", "Zeta=0.2"],
+        ["--speeds", "5:20:1", "--damping", "1", "--region", "damping=0.2"],
+        ["--speeds", "5:20:1", "--schedule", "decay=0.25,damping=0.25"],
         ["--speeds", "5:20:1", "--schedule", "decay=5"],
         ["--speeds", "5:20:1", "--damping", "1", "--cf-mismatch", "1.5"],
         ["--speeds", "5:20:1", "--damping", "1", "--min-width", "0"],

@@ -69,7 +69,8 @@ def test_a_parameter_set_twice_is_refused(capsys: pytest.CaptureFixture[str]) ->
     [
         ("frequency=10", {**DEFAULT_REGION.as_dict(), "frequency": 10.0}),
         ("decay=0.5", {**DEFAULT_REGION.as_dict(), "decay": 0.5}),
-        ("damping=0", {**DEFAULT_REGION.as_dict(), "damping": 0.0}),
+        ("damping_ratio=0", {**DEFAULT_REGION.as_dict(), "damping_ratio": 0.0}),
+        ("zeta=0.3", {**DEFAULT_REGION.as_dict(), "damping_ratio": 0.3}),
     ],
 )
 def test_given_region_keys_override_the_default_the_rest_keep_it(

@@ -57,7 +57,7 @@ ComplexArray = NDArray[np.complex128]
 REF = Parameters.reference()
 SPEED_GRID = (2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0)
 STABILITY = PoleRegion()
-TIGHT = PoleRegion(decay=0.1, damping=0.2, frequency=15.0)
+TIGHT = PoleRegion(decay=0.1, damping_ratio=0.2, frequency=15.0)
 
 N_SCAN = 20_001  # brute-force points over the search range
 END_RTOL = 1e-6  # interval ends vs bisection of the independent membership (docstring)
@@ -70,7 +70,7 @@ def member(region: PoleRegion, poles: ArrayLike) -> NDArray[np.bool_]:
     """Every pole in the region (last axis), from the definitions; strict at σ = 0."""
     s = np.asarray(poles, dtype=complex)
     ok = s.real < 0.0 if region.decay == 0.0 else -s.real >= region.decay
-    ok = ok & (-s.real >= region.damping * np.abs(s)) & (np.abs(s) <= region.frequency)
+    ok = ok & (-s.real >= region.damping_ratio * np.abs(s)) & (np.abs(s) <= region.frequency)
     return np.asarray(np.all(ok, axis=-1))
 
 
@@ -187,9 +187,9 @@ def rank_one_families(
             b[0] = rng.normal()  # enters through x₀, which drives x_{n−2} via A₀
         M = np.outer(b, np.eye(n)[-2]) * draw(st.floats(0.5, 5.0))
     decay = draw(st.just(0.0) | st.floats(0.0, 1.5))
-    damping = draw(st.just(0.0) | st.floats(0.05, 0.9))
+    damping_ratio = draw(st.just(0.0) | st.floats(0.05, 0.9))
     freq = draw(st.just(math.inf) | st.floats(decay + 0.5, 8.0))
-    region = PoleRegion(decay=decay, damping=damping, frequency=freq)
+    region = PoleRegion(decay=decay, damping_ratio=damping_ratio, frequency=freq)
     lo = draw(st.just(0.0) | st.floats(0.0, 1.0))
     hi = lo + draw(st.floats(1.0, 10.0))
     return A0, M, region, (lo, hi)
@@ -350,7 +350,7 @@ def test_reference_sbw_intervals_match_independent_scan(v: float) -> None:
     interior ends are refined by bisection of the independent membership."""
     lo, hi = DEFAULT_DAMPING_RANGE
     grid = np.linspace(lo, hi, N_SCAN)
-    for region in (STABILITY, TIGHT, PoleRegion(decay=0.2, damping=0.2)):
+    for region in (STABILITY, TIGHT, PoleRegion(decay=0.2, damping_ratio=0.2)):
         mask = member(region, loop_poles(REF, v, grid, full=False))
 
         def inside(d: float, region: PoleRegion = region) -> bool:
@@ -451,9 +451,9 @@ LIGHT_MACHINES = {
 # through the current) and widely spread coefficients — where root finding on the
 # composed boundary polynomials is delicate.
 DELICATE_CASES = [
-    pytest.param(REF, 25.0, True, PoleRegion(decay=0.2, damping=0.2), 1, id="ref-full-25"),
-    pytest.param(REF, 35.0, True, PoleRegion(decay=0.2, damping=0.2), 1, id="ref-full-35"),
-    pytest.param(REF, 40.0, True, PoleRegion(decay=0.2, damping=0.2), 1, id="ref-full-40"),
+    pytest.param(REF, 25.0, True, PoleRegion(decay=0.2, damping_ratio=0.2), 1, id="ref-full-25"),
+    pytest.param(REF, 35.0, True, PoleRegion(decay=0.2, damping_ratio=0.2), 1, id="ref-full-35"),
+    pytest.param(REF, 40.0, True, PoleRegion(decay=0.2, damping_ratio=0.2), 1, id="ref-full-40"),
     pytest.param(LIGHT_MACHINES["end-off"], 40.0, False, TIGHT, 1, id="end-off"),
     pytest.param(LIGHT_MACHINES["two-missed"], 30.0, False, TIGHT, 2, id="two-missed"),
     pytest.param(LIGHT_MACHINES["all-missed"], 10.0, False, TIGHT, 1, id="all-missed"),
@@ -504,7 +504,7 @@ def test_light_machine_best_margin_is_global() -> None:
 
 def test_infeasible_region_reports_best_margin() -> None:
     """Decay 0.5, damping 0.5, frequency 8 at 30 m/s: no d in the range reaches it."""
-    region = PoleRegion(decay=0.5, damping=0.5, frequency=8.0)
+    region = PoleRegion(decay=0.5, damping_ratio=0.5, frequency=8.0)
     res = optimal_damping(REF, 30.0, region)
     assert res.feasible is False
     assert res.intervals == ()
@@ -518,7 +518,7 @@ def test_infeasible_region_reports_best_margin() -> None:
 # ------------------------------------------------------------------ schedules
 def test_schedule_at_interpolates_and_clamps() -> None:
     speeds = np.array([5.0, 10.0, 20.0, 30.0])
-    s = damping_schedule(REF, speeds, PoleRegion(decay=0.2, damping=0.2))
+    s = damping_schedule(REF, speeds, PoleRegion(decay=0.2, damping_ratio=0.2))
     assert isinstance(s, DampingSchedule)
     assert len(s) == 4
     d = s.damping
@@ -533,13 +533,13 @@ def test_schedule_at_interpolates_and_clamps() -> None:
     )
     # items equal single-speed results
     for k, v in enumerate(speeds):
-        one = optimal_damping(REF, float(v), PoleRegion(decay=0.2, damping=0.2))
+        one = optimal_damping(REF, float(v), PoleRegion(decay=0.2, damping_ratio=0.2))
         item = s[k]
         assert item.speed == v
         assert math.isclose(item.damping, one.damping, rel_tol=1e-12, abs_tol=1e-15)
         assert item.feasible == one.feasible
         assert item.intervals == one.intervals
-    assert s.region == PoleRegion(decay=0.2, damping=0.2)
+    assert s.region == PoleRegion(decay=0.2, damping_ratio=0.2)
     assert s.d_range == DEFAULT_DAMPING_RANGE
     assert s.K.shape == (4, 4)
     assert s.poles.shape == (4, 4)

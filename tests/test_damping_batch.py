@@ -95,10 +95,10 @@ REGIONS = {
     "stability": PoleRegion(),
     "decay": PoleRegion(decay=0.5),  # infeasible above 30 m/s on the reference machine
     "decay-damping": DEFAULT_REGION,
-    "frequency-30": PoleRegion(decay=0.2, damping=0.2, frequency=30.0),  # sbw: to 23 m/s
+    "frequency-30": PoleRegion(decay=0.2, damping_ratio=0.2, frequency=30.0),  # sbw: to 23 m/s
     # sbw-full: the electrical pole needs d >= 7.3 to get inside the circle
-    "frequency-300": PoleRegion(decay=0.2, damping=0.2, frequency=300.0),
-    "tight": PoleRegion(decay=0.3, damping=0.5, frequency=8.0),  # circle crossings
+    "frequency-300": PoleRegion(decay=0.2, damping_ratio=0.2, frequency=300.0),
+    "tight": PoleRegion(decay=0.3, damping_ratio=0.5, frequency=8.0),  # circle crossings
 }
 # Regions where the literal per-point code is reliable on sbw (no frequency circle).
 LITERAL_REGIONS = ("stability", "decay", "decay-damping")
@@ -296,9 +296,9 @@ def test_reference_machine_cases_cover_every_branch() -> None:
 @st.composite
 def regions(draw: st.DrawFn) -> PoleRegion:
     decay = draw(st.one_of(st.just(0.0), st.floats(0.05, 1.0)))
-    damping = draw(st.one_of(st.just(0.0), st.floats(0.05, 0.7)))
+    damping_ratio = draw(st.one_of(st.just(0.0), st.floats(0.05, 0.7)))
     frequency = draw(st.one_of(st.just(math.inf), st.floats(max(5.0, decay + 1.0), 500.0)))
-    return PoleRegion(decay=decay, damping=damping, frequency=frequency)
+    return PoleRegion(decay=decay, damping_ratio=damping_ratio, frequency=frequency)
 
 
 @settings(max_examples=40)
@@ -327,13 +327,13 @@ def test_random_machines_equal_exact_reference(
 @given(
     p=physical_parameters(),
     decay=st.floats(0.0, 1.0),
-    damping=st.one_of(st.just(0.0), st.floats(0.05, 0.7)),
+    damping_ratio=st.one_of(st.just(0.0), st.floats(0.05, 0.7)),
     speeds=st.lists(st.floats(1.0, 45.0), min_size=1, max_size=3, unique=True),
 )
 def test_random_machines_equal_literal_reference_on_sbw(
-    p: Parameters, decay: float, damping: float, speeds: list[float]
+    p: Parameters, decay: float, damping_ratio: float, speeds: list[float]
 ) -> None:
-    region = PoleRegion(decay=decay, damping=damping)
+    region = PoleRegion(decay=decay, damping_ratio=damping_ratio)
     v = np.sort(np.array(speeds))
     A0, M, *_ = emulation_closed_loop_family(p, v)
     rows = schedule_rows(p, v, region, full=False)

@@ -862,7 +862,7 @@ def test_regenerate_command_reproduces_the_files(
         p,
         first,
         speeds=SPEEDS,
-        region="decay=0.25,damping=0.25",
+        region="decay=0.25,damping_ratio=0.25",
         real="float",
         prefix="ecu_gain",
         convention="paper",

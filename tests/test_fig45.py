@@ -424,7 +424,7 @@ def test_fig5_rejects_a_step_longer_than_the_electrical_time_constant() -> None:
 
 
 def test_fig5_region_sets_the_damping() -> None:
-    region = PoleRegion(decay=0.3, damping=0.3)
+    region = PoleRegion(decay=0.3, damping_ratio=0.3)
     res = fig5_study(REF, [12.0], region=region)
     sched = damping_schedule(REF, [12.0], region)
     assert res.damping[0] == sched.damping[0]
@@ -523,7 +523,7 @@ def test_cli_fig4_speed_and_region(tmp_path: Path, capsys: pytest.CaptureFixture
         "--speed",
         "15",
         "--region",
-        "decay=0.1,damping=0",
+        "decay=0.1,damping_ratio=0",
     ]
     assert main(argv) == 0
     stdout = capsys.readouterr().out
@@ -558,7 +558,7 @@ def test_cli_fig5(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         ["--speed", "fast"],
         ["--region", "decay=-1"],
         ["--region", "decay=0.2,speed=3"],
-        ["--region", "damping=abc"],
+        ["--region", "damping_ratio=abc"],
         ["--set", "m=-1"],
         ["--vehicle", "no-such-machine"],
     ],

@@ -93,7 +93,7 @@ def outside_distance(s: complex, part: str, region: PoleRegion) -> float:
         return s.real + region.decay
     if part == "disk":
         return abs(s) - region.frequency
-    theta = math.acos(region.damping)
+    theta = math.acos(region.damping_ratio)
     gap = math.atan2(abs(s.imag), -s.real) - theta  # angle beyond the boundary ray
     return abs(s) * math.sin(gap) if gap < 0.5 * math.pi else abs(s)
 
@@ -122,14 +122,14 @@ def assert_infeasible_message_names_the_worst_pole(
 @st.composite
 def regions(draw: st.DrawFn) -> PoleRegion:
     decay = draw(st.floats(0.0, 2.0))
-    damping = draw(st.one_of(st.just(0.0), st.floats(0.05, 0.9)))
+    damping_ratio = draw(st.one_of(st.just(0.0), st.floats(0.05, 0.9)))
     frequency = draw(st.one_of(st.just(math.inf), st.floats(2.0 * decay + 2.0, 100.0)))
-    return PoleRegion(decay=decay, damping=damping, frequency=frequency)
+    return PoleRegion(decay=decay, damping_ratio=damping_ratio, frequency=frequency)
 
 
 def _inside_pole(draw: st.DrawFn, region: PoleRegion) -> complex:
     """A pole strictly inside the region by 5 % of the local scale."""
-    theta_max = region.sector_angle if region.damping > 0 else 0.5 * math.pi
+    theta_max = region.sector_angle if region.damping_ratio > 0 else 0.5 * math.pi
     phi = draw(st.floats(0.0, 0.9)) * 0.9 * theta_max
     lower = region.decay + 0.05 * (1.0 + region.decay)
     upper = 0.9 * region.frequency * math.cos(phi) if math.isfinite(region.frequency) else 100.0
@@ -156,7 +156,7 @@ def outside_cases(draw: st.DrawFn) -> tuple[str, PoleRegion, list[complex], int]
         im = draw(st.one_of(st.just(0.0), st.floats(0.1, 5.0)))
         bad = complex(re, im)
     elif part == "sector":
-        region = PoleRegion(damping=draw(st.floats(0.1, 0.9)))
+        region = PoleRegion(damping_ratio=draw(st.floats(0.1, 0.9)))
         th = region.sector_angle
         phi = draw(st.floats(th + 0.05, 0.5 * math.pi - 0.02))
         r = draw(st.floats(0.5, 50.0))
@@ -268,7 +268,7 @@ def test_boundary_pole_is_not_certified() -> None:
 
 def test_certificate_in_original_coordinates_for_a_badly_scaled_loop() -> None:
     """The reference emulation loop has entries from 1e-2 to 3e3: balancing is needed."""
-    region = PoleRegion(decay=0.1, damping=0.2, frequency=40.0)
+    region = PoleRegion(decay=0.1, damping_ratio=0.2, frequency=40.0)
     m = linearize("sbw", 10.0, REF)
     A = m.A - m.B[:, [0]] @ emulation_gain(REF, 10.0, 2.0)[None, :]
     cert = certify(A, region)
@@ -285,7 +285,7 @@ def test_problem_is_dpp_built_once_and_reused() -> None:
     first = _sdp.problem(3, 1, parts)
     assert first is _sdp.problem(3, 1, parts)
     assert first.problem.is_dpp()
-    region = PoleRegion(decay=0.5, damping=0.5)
+    region = PoleRegion(decay=0.5, damping_ratio=0.5)
     good = np.diag([-1.0, -2.0, -3.0])[None]
     bad = np.diag([-1.0, -2.0, 0.2])[None]
     # Alternating data on the same compiled problem: each result follows its own data.
@@ -466,8 +466,8 @@ def part_slacks(poles: NDArray[np.complex128], region: PoleRegion) -> dict[str, 
     """Smallest slack of the poles to each active part [1/s], from the region's geometry."""
     x, y = poles.real, np.abs(poles.imag)
     out = {"decay": float((-x - region.decay).min())}
-    if region.damping > 0:
-        th = math.acos(region.damping)
+    if region.damping_ratio > 0:
+        th = math.acos(region.damping_ratio)
         out["sector"] = float((-(x * math.sin(th) + y * math.cos(th))).min())
     if math.isfinite(region.frequency):
         out["disk"] = float((region.frequency - np.abs(poles)).min())
@@ -510,7 +510,7 @@ def test_eigenvector_candidate_when_the_lyapunov_p_misses_the_sector() -> None:
     """Two pairs deep in a narrow sector, ill-conditioned eigenvectors: the Lyapunov P
     (recomputed here with scipy in the certificate's balanced coordinates) violates the
     sector LMI, so the certificate falls back to ``Re(V Vᴴ)``."""
-    region = PoleRegion(decay=1.0, damping=0.9)
+    region = PoleRegion(decay=1.0, damping_ratio=0.9)
     poles = [complex(-13.0, 4.0), complex(-14.0, 2.5)]
     A = real_block_matrix(poles, np.random.default_rng(5), gains=(0.2, 5.0))
     cert = certify(A, region)
@@ -542,9 +542,13 @@ def block(s: complex) -> FloatArray:
 
 BOUNDARY_CASES = [
     # (region, poles, part label): one pole (pair) exactly on a boundary, others inside.
-    (PoleRegion(damping=0.3), [sector_pair(2.0, 0.3)], "damping sector"),
-    (PoleRegion(damping=0.7), [sector_pair(5.0, 0.7), complex(-3.0, 1.0)], "damping sector"),
-    (PoleRegion(decay=0.5, damping=0.2), [sector_pair(9.0, 0.2), -1.0 + 0j], "damping sector"),
+    (PoleRegion(damping_ratio=0.3), [sector_pair(2.0, 0.3)], "damping sector"),
+    (PoleRegion(damping_ratio=0.7), [sector_pair(5.0, 0.7), complex(-3.0, 1.0)], "damping sector"),
+    (
+        PoleRegion(decay=0.5, damping_ratio=0.2),
+        [sector_pair(9.0, 0.2), -1.0 + 0j],
+        "damping sector",
+    ),
     (PoleRegion(decay=1.0), [complex(-1.0, 3.0), -2.0 + 0j], "decay limit"),
     (PoleRegion(frequency=4.0), [complex(-4.0 * 0.6, 4.0 * 0.8)], "frequency disk"),
 ]
@@ -580,7 +584,7 @@ def test_boundary_band_is_the_verification_tolerance(zeta: float) -> None:
     relative margin exactly ``d / r``.
     """
     r = 3.0
-    region = PoleRegion(damping=zeta)
+    region = PoleRegion(damping_ratio=zeta)
     tol = LMI_TOLERANCE * r
     outside_band = certify(block(sector_pair(r, zeta, 10.0 * tol)), region)
     assert outside_band.status == "certified", outside_band.message
@@ -604,7 +608,7 @@ def test_defective_matrix_without_a_direct_certificate_points_to_the_sdp() -> No
     J = sla.block_diag(block(lam), block(lam))
     J[:2, 2:] = 4.0 * np.eye(2)
     A = rotated(J, 3)
-    region = PoleRegion(damping=0.3)
+    region = PoleRegion(damping_ratio=0.3)
     assert region.margin(np.linalg.eigvals(A)) > 0.1  # well inside (construction check)
     cert = certify(A, region)
     assert cert.status == "not-certified"
@@ -694,7 +698,7 @@ def test_reference_optimal_damping_loops_are_on_the_boundary() -> None:
         assert message.startswith("a pole lies on the region boundary"), (speed, message)
         assert "design for a slightly tighter region" in message
     # Designed for a tighter region, the same law certifies for the default one.
-    tighter = damping_schedule(REF, SPEEDS, PoleRegion(decay=0.25, damping=0.25))
+    tighter = damping_schedule(REF, SPEEDS, PoleRegion(decay=0.25, damping_ratio=0.25))
     batch = certify_batch(emulation_loops(SPEEDS, tighter.damping), DEFAULT_REGION)
     assert all(batch.certified), batch.message
 

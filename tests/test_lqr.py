@@ -375,7 +375,7 @@ def test_cost_of_gain_is_riccati_solution_and_optimal() -> None:
 
 
 # ------------------------------------------------------------------ pole placement
-LQR_REGION = PoleRegion(decay=1.0, damping=0.5)
+LQR_REGION = PoleRegion(decay=1.0, damping_ratio=0.5)
 """Bryson LQR on the reference machine: every closed-loop pole decays at least at
 1 1/s with a damping ratio of at least 0.5 over 1–40 m/s (the design keeps the slowest
 real pole near −1.7 1/s at walking pace and the yaw-sideslip pair near ζ ≈ 0.64)."""

@@ -181,7 +181,7 @@ def test_check_method_is_exact() -> None:
 
 
 def test_optimal_damping_carries_its_schedule() -> None:
-    region = PoleRegion(decay=0.3, damping=0.25)
+    region = PoleRegion(decay=0.3, damping_ratio=0.25)
     res = design("optimal-damping", REF, SPEEDS, region=region)
     sched = damping_schedule(REF, SPEEDS, region)
     assert res.schedule is not None and res.region_feasible is not None
@@ -229,7 +229,7 @@ def test_random_machines_match_the_design_functions(
 def test_contains_each_is_contains_per_row(
     re: list[float], im: list[float], decay: float, zeta: float
 ) -> None:
-    region = PoleRegion(decay=decay, damping=zeta)
+    region = PoleRegion(decay=decay, damping_ratio=zeta)
     poles = np.array(re) + 1j * np.array(im)
     rows = np.stack([poles, poles[::-1], poles.real + 0j])
     expected = [region.contains(r) for r in rows]

@@ -41,7 +41,7 @@ POINT_RADIUS = 10.0  # test points have |s| ≤ POINT_RADIUS (nearest boundary w
 def member(region: PoleRegion, s: complex) -> bool:
     """Membership written from the definitions."""
     ok = s.real < 0.0 if region.decay == 0.0 else -s.real >= region.decay
-    ok = ok and -s.real >= region.damping * abs(s)
+    ok = ok and -s.real >= region.damping_ratio * abs(s)
     return ok and abs(s) <= region.frequency
 
 
@@ -49,8 +49,8 @@ def constraint_slacks(region: PoleRegion, s: complex) -> dict[str, float]:
     """Algebraic slack of each active constraint (> 0 strictly inside, same sign as the
     Euclidean distance; not the distance itself for the sector)."""
     out = {"decay": -s.real - region.decay}
-    if region.damping > 0:
-        out["damping"] = -s.real - region.damping * abs(s)
+    if region.damping_ratio > 0:
+        out["damping_ratio"] = -s.real - region.damping_ratio * abs(s)
     if math.isfinite(region.frequency):
         out["frequency"] = region.frequency - abs(s)
     return out
@@ -61,11 +61,11 @@ def boundary_curves(region: PoleRegion) -> dict[str, ComplexArray]:
     curves: dict[str, ComplexArray] = {}
     y = np.arange(-RADIUS, RADIUS + H, H)
     curves["decay"] = np.asarray(-region.decay + 1j * y, dtype=complex)
-    if region.damping > 0:
-        th = math.acos(region.damping)
+    if region.damping_ratio > 0:
+        th = math.acos(region.damping_ratio)
         rho = np.arange(0.0, RADIUS + H, H)
         upper = rho * complex(-math.cos(th), math.sin(th))
-        curves["damping"] = np.concatenate([upper, np.conj(upper)])
+        curves["damping_ratio"] = np.concatenate([upper, np.conj(upper)])
     if math.isfinite(region.frequency):
         n = math.ceil(2 * math.pi * region.frequency / H)
         ang = np.linspace(-math.pi, math.pi, n + 1)  # includes the real point −ω
@@ -80,8 +80,8 @@ def in_closed_region(region: PoleRegion, s: ComplexArray, *, skip: str = "") -> 
     ok = np.ones(s.shape, dtype=bool)
     if skip != "decay":
         ok &= -s.real >= region.decay
-    if skip != "damping":
-        ok &= -s.real >= region.damping * np.abs(s)
+    if skip != "damping_ratio":
+        ok &= -s.real >= region.damping_ratio * np.abs(s)
     if skip != "frequency":
         ok &= np.abs(s) <= region.frequency
     return ok
@@ -106,9 +106,9 @@ def sampled_distance_to_curve(region: PoleRegion, name: str, s: complex) -> floa
 def regions(draw: st.DrawFn) -> PoleRegion:
     """Regions mixing the three parts; the frequency exceeds the decay by ≥ 0.5."""
     decay = draw(st.just(0.0) | st.floats(0.0, 4.0))
-    damping = draw(st.just(0.0) | st.floats(0.05, 0.95))
+    damping_ratio = draw(st.just(0.0) | st.floats(0.05, 0.95))
     freq = draw(st.just(math.inf) | st.floats(decay + 0.5, 15.0))
-    return PoleRegion(decay=decay, damping=damping, frequency=freq)
+    return PoleRegion(decay=decay, damping_ratio=damping_ratio, frequency=freq)
 
 
 def points(radius: float = POINT_RADIUS) -> st.SearchStrategy[complex]:
@@ -130,13 +130,13 @@ def points(radius: float = POINT_RADIUS) -> st.SearchStrategy[complex]:
         ("decay", True),
         ("decay", "0.5"),
         ("decay", None),
-        ("damping", -0.01),
-        ("damping", 1.0),
-        ("damping", 1.5),
-        ("damping", math.nan),
-        ("damping", math.inf),
-        ("damping", False),
-        ("damping", "0.2"),
+        ("damping_ratio", -0.01),
+        ("damping_ratio", 1.0),
+        ("damping_ratio", 1.5),
+        ("damping_ratio", math.nan),
+        ("damping_ratio", math.inf),
+        ("damping_ratio", False),
+        ("damping_ratio", "0.2"),
         ("frequency", -1.0),
         ("frequency", 0.0),
         ("frequency", -math.inf),
@@ -159,20 +159,24 @@ def test_frequency_not_above_decay_rejected(decay: float, freq: float) -> None:
 
 def test_valid_fields_and_defaults() -> None:
     r = PoleRegion()
-    assert (r.decay, r.damping, r.frequency) == (0.0, 0.0, math.inf)
-    r = PoleRegion(decay=1, damping=0, frequency=3)  # ints accepted and stored as floats
+    assert (r.decay, r.damping_ratio, r.frequency) == (0.0, 0.0, math.inf)
+    r = PoleRegion(decay=1, damping_ratio=0, frequency=3)  # ints accepted and stored as floats
     assert isinstance(r.decay, float)
     assert isinstance(r.frequency, float)
     assert PoleRegion(decay=2.0, frequency=2.0 + 1e-12).frequency > 2.0
-    assert PoleRegion(damping=0.999).damping == 0.999
+    assert PoleRegion(damping_ratio=0.999).damping_ratio == 0.999
     assert PoleRegion(decay=np.float64(0.5)).decay == 0.5
-    assert math.isclose(PoleRegion(damping=0.5).sector_angle, math.pi / 3, rel_tol=1e-15)
-    assert PoleRegion(damping=0.0).sector_angle == math.pi / 2
+    assert math.isclose(PoleRegion(damping_ratio=0.5).sector_angle, math.pi / 3, rel_tol=1e-15)
+    assert PoleRegion(damping_ratio=0.0).sector_angle == math.pi / 2
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.decay = 2.0  # type: ignore[misc]
     with pytest.raises(TypeError):
         PoleRegion(0.1)  # type: ignore[call-arg]  # keyword-only
-    assert PoleRegion(decay=0.2, damping=0.2) == DEFAULT_REGION
+    assert PoleRegion(decay=0.2, damping_ratio=0.2) == DEFAULT_REGION
+    # the old name is gone (it read as N m s/rad, the toolkit's damping everywhere else)
+    with pytest.raises(TypeError):
+        PoleRegion(damping=0.2)  # type: ignore[call-arg]
+    assert not hasattr(DEFAULT_REGION, "damping")
 
 
 # ------------------------------------------------------------------ contains
@@ -199,7 +203,7 @@ def test_contains_each_constraint_inside_outside_and_on_boundary() -> None:
     # damping: −Re s ≥ ζ |s|; ζ = 0.8 on −4 ± 3j exactly (0.8 · 5 == 4.0 in floats).
     # The code measures angles (acos, arctan2), which round by ~1 ulp of |s|: on the
     # boundary it accepts with tol of a few ulps of |s| (4 · eps · 5 ≈ 4.4e-15).
-    r = PoleRegion(damping=0.8)
+    r = PoleRegion(damping_ratio=0.8)
     tol = 4 * np.finfo(float).eps * 5.0
     assert r.contains([-4 + 3j, -4 - 3j], tol=tol)
     assert r.contains([-4 + 2.9j, -4.0, -1e-9])
@@ -207,7 +211,7 @@ def test_contains_each_constraint_inside_outside_and_on_boundary() -> None:
     assert not r.contains([-1 + 1j])  # ζ = 1/√2 < 0.8
     assert not r.contains([2.0])  # behind the apex
     # all three
-    r = PoleRegion(decay=1.0, damping=0.6, frequency=5.0)
+    r = PoleRegion(decay=1.0, damping_ratio=0.6, frequency=5.0)
     assert r.contains([-3 + 4j], tol=tol)  # on the damping ray and on the circle
     assert r.contains([-1.0, -2 + 1j, -4.5])
     assert not r.contains([-0.9])  # decay
@@ -299,7 +303,7 @@ def test_distance_outside_is_a_lower_bound_of_the_distance_to_the_region(
 
 def test_distances_closed_forms_and_shape() -> None:
     """A few hand values; output has the shape of the input; margin is the minimum."""
-    r = PoleRegion(decay=1.0, damping=0.6, frequency=5.0)
+    r = PoleRegion(decay=1.0, damping_ratio=0.6, frequency=5.0)
     # −2: 1 to the decay line, 3 to the circle, 2·sin(acos 0.6) = 1.6 to the rays
     # −1 + 0.5j lies exactly on the decay line (inside the sector and the disk) → 0.
     s = np.array([[-2.0, -1.0 + 0.5j], [-4.0, 1.0]])
@@ -312,17 +316,22 @@ def test_distances_closed_forms_and_shape() -> None:
     np.testing.assert_allclose(d[1, 1], -2.0, rtol=1e-15)
     assert r.margin(s) == d.min()
     assert r.margin(np.zeros(0)) == math.inf
-    np.testing.assert_allclose(PoleRegion(damping=0.6).distances([-2.0]), [1.6], rtol=1e-14)
+    np.testing.assert_allclose(PoleRegion(damping_ratio=0.6).distances([-2.0]), [1.6], rtol=1e-14)
 
 
 # ------------------------------------------------------------------ parse / text
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        ("decay=0.5,damping=0.3,frequency=50", PoleRegion(decay=0.5, damping=0.3, frequency=50)),
+        (
+            "decay=0.5,damping_ratio=0.3,frequency=50",
+            PoleRegion(decay=0.5, damping_ratio=0.3, frequency=50),
+        ),
         ("frequency=50,decay=0.5", PoleRegion(decay=0.5, frequency=50)),
-        ("damping=0.2", PoleRegion(damping=0.2)),
-        (" decay = 0.1 , damping=0.25 ,", PoleRegion(decay=0.1, damping=0.25)),
+        ("damping_ratio=0.2", PoleRegion(damping_ratio=0.2)),
+        (" decay = 0.1 , damping_ratio=0.25 ,", PoleRegion(decay=0.1, damping_ratio=0.25)),
+        ("decay=0.1,zeta=0.2", PoleRegion(decay=0.1, damping_ratio=0.2)),  # zeta: synonym
+        ("zeta = 0.3,frequency=9", PoleRegion(damping_ratio=0.3, frequency=9)),
         ("decay=1e-1,frequency=inf", PoleRegion(decay=0.1)),
         ("frequency=Infinity", PoleRegion()),
         ("", PoleRegion()),
@@ -336,16 +345,21 @@ def test_parse_region_accepts(text: str, expected: PoleRegion) -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("decay=0.1,zeta=0.2", "zeta"),
+        ("decay=0.1,Zeta=0.2", "Zeta"),
         ("Decay=0.1", "Decay"),
         ("decay=0.1,decay=0.2", "twice"),
-        ("damping=0.1, damping=0.1", "twice"),
+        ("damping_ratio=0.1, damping_ratio=0.1", "twice"),
+        ("zeta=0.1,zeta=0.2", "twice"),
+        ("zeta=0.2,damping_ratio=0.2", r"'damping_ratio' is given twice \(as 'zeta' and"),
+        ("damping_ratio=0.2,decay=0,zeta=0.3", "given twice"),
         ("decay=abc", "not a number"),
-        ("damping=", "not a number"),
+        ("damping_ratio=", "not a number"),
+        ("zeta=0.2x", "zeta"),
         ("frequency=10rad/s", "not a number"),
         ("decay", "KEY=VALUE"),
-        ("decay=0.1;damping=0.2", "not a number"),
-        ("damping=1.2", "damping"),
+        ("decay=0.1;damping_ratio=0.2", "not a number"),
+        ("damping_ratio=1.2", "damping_ratio"),
+        ("zeta=1.2", "damping_ratio"),
         ("decay=nan", "decay"),
         ("decay=-1", "decay"),
         ("decay=5,frequency=4", "frequency"),
@@ -356,16 +370,31 @@ def test_parse_region_rejects(text: str, match: str) -> None:
         parse_region(text)
 
 
+@pytest.mark.parametrize(
+    "text", ["damping=0.2", "decay=0.1,damping=0", "damping=", "damping_ratio=0.2,damping=0.2"]
+)
+def test_parse_region_refuses_the_old_damping_key_with_a_hint(text: str) -> None:
+    """``damping`` is N m s/rad everywhere else: the key is refused, naming it and
+    saying what to write instead, whatever its value."""
+    with pytest.raises(ParameterError) as err:
+        parse_region(text, base=DEFAULT_REGION)
+    msg = str(err.value)
+    assert "'damping'" in msg and "N m s/rad" in msg
+    assert "damping_ratio=Z" in msg and "zeta=Z" in msg
+
+
 def test_as_dict_and_describe() -> None:
-    r = PoleRegion(decay=0.5, damping=0.3, frequency=50)
-    assert r.as_dict() == {"decay": 0.5, "damping": 0.3, "frequency": 50.0}
-    assert PoleRegion().as_dict() == {"decay": 0.0, "damping": 0.0, "frequency": None}
+    r = PoleRegion(decay=0.5, damping_ratio=0.3, frequency=50)
+    assert r.as_dict() == {"decay": 0.5, "damping_ratio": 0.3, "frequency": 50.0}
+    assert PoleRegion().as_dict() == {"decay": 0.0, "damping_ratio": 0.0, "frequency": None}
+    assert list(DEFAULT_REGION.as_dict()) == ["decay", "damping_ratio", "frequency"]
+    assert "damping" not in DEFAULT_REGION.as_dict()
     json.dumps(PoleRegion().as_dict(), allow_nan=False)  # JSON without Infinity
     # round trip through the CLI text form
-    for reg in (r, PoleRegion(), PoleRegion(damping=0.2), PoleRegion(decay=0.1, frequency=8)):
+    for reg in (r, PoleRegion(), PoleRegion(damping_ratio=0.2), PoleRegion(decay=0.1, frequency=8)):
         items = [f"{k}={'inf' if v is None else repr(v)}" for k, v in reg.as_dict().items()]
         assert parse_region(",".join(items)) == reg
     assert r.describe() == "Re s <= -0.5, zeta >= 0.3, |s| <= 50 rad/s"
     assert PoleRegion().describe() == "Re s < 0"
-    assert PoleRegion(damping=0.25).describe() == "Re s < 0, zeta >= 0.25"
+    assert PoleRegion(damping_ratio=0.25).describe() == "Re s < 0, zeta >= 0.25"
     assert PoleRegion(decay=0.2, frequency=8).describe() == "Re s <= -0.2, |s| <= 8 rad/s"

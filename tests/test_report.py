@@ -250,7 +250,7 @@ def test_metadata_is_enough_to_reproduce(folder: tuple[Path, list[str]]) -> None
     assert md["vehicle"] == "forage-harvester"
     assert md["speeds"] == {"start": 5.0, "stop": 25.0, "count": 5}
     assert md["designs"] == list(DESIGNS)
-    assert md["region"] == {"decay": 0.2, "damping": 0.2, "frequency": None}
+    assert md["region"] == {"decay": 0.2, "damping_ratio": 0.2, "frequency": None}
 
 
 def test_default_metadata_records_this_process(result: SweepResult) -> None:

@@ -189,7 +189,7 @@ def test_reference_machine_fixed_damping_is_certified() -> None:
 
 def test_reference_machine_schedule_is_certified() -> None:
     knots, values = [4.0, 12.0, 22.0], [1.0, 2.0, 3.0]
-    region = PoleRegion(decay=0.1, damping=0.1)
+    region = PoleRegion(decay=0.1, damping_ratio=0.1)
     cert = certify_robust(REF, (5.0, 20.0), schedule=(knots, values), region=region)
     assert cert.status == "certified", [p.message for p in cert.failed()]
     for piece in cert.intervals:
@@ -236,7 +236,7 @@ def test_robust_certificates_of_random_machines_survive_dense_sampling(
     # A decay requirement below the sampled best, so that some pieces can certify.
     loops = emulation_closed_loop_affine(p).evaluate(np.linspace(v1, v2, 20), p.C_F, p.C_R, d)
     abscissa = float(np.linalg.eigvals(loops).real.max())
-    region = PoleRegion(decay=max(0.0, -fraction * abscissa), damping=zeta)
+    region = PoleRegion(decay=max(0.0, -fraction * abscissa), damping_ratio=zeta)
     cert = certify_robust(
         p, (v1, v2), damping=d, region=region, cf_mismatch=0.05, cr_mismatch=0.05,
         min_width=width / 4.0,

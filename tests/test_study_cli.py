@@ -122,13 +122,13 @@ def test_designs_region_damping_and_force(
 ) -> None:
     out = tmp_path / "study"
     args = ["study", *SHORT, "--out", str(out), "--designs", "lqr,emulation"]
-    args += ["--region", "decay=0.5,damping=0.3", "--damping", "3", "--step-torque", "2"]
+    args += ["--region", "decay=0.5,damping_ratio=0.3", "--damping", "3", "--step-torque", "2"]
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert table_designs(out) == ["emulation", "lqr"]
     assert "fws-column" not in printed and "lqr" in printed
     md = json.loads((out / "metadata.json").read_text(encoding="utf-8"))
-    assert md["region"] == {"decay": 0.5, "damping": 0.3, "frequency": None}
+    assert md["region"] == {"decay": 0.5, "damping_ratio": 0.3, "frequency": None}
     assert md["designs"] == ["emulation", "lqr"]
     assert (md["fixed_damping"], md["step_torque"]) == (3.0, 2.0)
     # the same folder again: refused, then replaced with --force
@@ -150,7 +150,8 @@ BAD_INPUT = [
     (["--designs", "lqr,lqr"], "given twice"),
     (["--region", "decay=-1"], "decay"),
     (["--region", "speed=3"], "region key 'speed' is unknown"),
-    (["--region", "damping=1.5"], "damping"),
+    (["--region", "damping_ratio=1.5"], "damping_ratio"),
+    (["--region", "damping=0.2"], "region key 'damping' is ambiguous"),
     (["--speeds", "0:1:1"], "START"),
     (["--speeds", "5:1:1"], "STOP"),
     (["--speeds", "1:5"], "START:STOP:STEP"),

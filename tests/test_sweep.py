@@ -316,7 +316,9 @@ def test_optimal_damping_is_in_region_everywhere_on_this_machine(result: SweepRe
     assert np.all(result.schedule.feasible)
     assert np.all(d.metrics["in_region"])
     # its least-damped mode sits on the damping boundary (within the root-finder's 1e-6)
-    np.testing.assert_allclose(d.metrics["min_damping_ratio"], result.region.damping, atol=1e-6)
+    np.testing.assert_allclose(
+        d.metrics["min_damping_ratio"], result.region.damping_ratio, atol=1e-6
+    )
 
 
 # ---------------------------------------------------------------------- step responses
@@ -604,7 +606,8 @@ def plain_bisection(
 
 
 @pytest.mark.parametrize(
-    "region", [DEFAULT_REGION, PoleRegion(), PoleRegion(decay=0.5, damping=0.3, frequency=9.0)]
+    "region",
+    [DEFAULT_REGION, PoleRegion(), PoleRegion(decay=0.5, damping_ratio=0.3, frequency=9.0)],
 )
 def test_pruned_robustness_search_equals_the_plain_one(
     result: SweepResult, region: PoleRegion

@@ -80,7 +80,7 @@ def emulation_loops(speeds: FloatArray, damping: FloatArray) -> FloatArray:
 
 # ----------------------------------------------------------------- assert_poles_in_region
 def test_poles_inside_pass() -> None:
-    region = PoleRegion(decay=0.2, damping=0.2, frequency=50.0)
+    region = PoleRegion(decay=0.2, damping_ratio=0.2, frequency=50.0)
     assert_poles_in_region([-1.0 + 0.5j, -1.0 - 0.5j, -30.0], region, speed=10.0)
     # The region is closed for σ > 0: a pole on the decay line is accepted ...
     assert_poles_in_region([-0.2 + 0.0j], PoleRegion(decay=0.2))
@@ -90,7 +90,7 @@ def test_poles_inside_pass() -> None:
 
 
 def test_decay_violation_names_pole_speed_and_distance() -> None:
-    region = PoleRegion(decay=0.2, damping=0.2)
+    region = PoleRegion(decay=0.2, damping_ratio=0.2)
     message = (
         "emulation d=0.5: 1 pole(s) at speed 12.5 m/s outside Re s <= -0.2, zeta >= 0.2: "
         "pole 0.1+1j is outside the region by 0.3 1/s"
@@ -103,7 +103,7 @@ def test_decay_violation_names_pole_speed_and_distance() -> None:
 
 
 def test_sector_violation_distance() -> None:
-    region = PoleRegion(decay=0.05, damping=0.2)
+    region = PoleRegion(decay=0.05, damping_ratio=0.2)
     z = -0.1 + 2.0j  # inside the decay limit, outside the damping sector
     d = violation(z, 0.05, 0.2, math.inf)
     with pytest.raises(AssertionError) as info:
@@ -139,7 +139,7 @@ def regions(draw: st.DrawFn) -> PoleRegion:
     decay = draw(st.sampled_from([0.0, 0.1, 1.0]))
     zeta = draw(st.sampled_from([0.0, 0.2, 0.7]))
     omega = draw(st.sampled_from([math.inf, 5.0, 40.0]))
-    return PoleRegion(decay=decay, damping=zeta, frequency=omega)
+    return PoleRegion(decay=decay, damping_ratio=zeta, frequency=omega)
 
 
 @given(
@@ -152,7 +152,7 @@ def test_messages_list_exactly_the_outside_poles(
     region: PoleRegion, re_parts: list[float], im_parts: list[float], speed: float
 ) -> None:
     poles = [complex(a, b) for a, b in zip(re_parts, im_parts, strict=False)]
-    viol = [violation(z, region.decay, region.damping, region.frequency) for z in poles]
+    viol = [violation(z, region.decay, region.damping_ratio, region.frequency) for z in poles]
     # σ = 0 is strict: a pole on the imaginary axis is outside with distance 0.
     outside = [
         (z, v)

@@ -201,8 +201,8 @@ def test_module_checks_use_the_shared_messages() -> None:
         bryson_weights(("beta",), u_max=-1.0)
     with pytest.raises(ParameterError, match=r"^C_F_hat = '1' has type str"):
         emulation_gains(Parameters.reference(), [5.0], 0.0, C_F_hat="1")  # type: ignore[arg-type]
-    with pytest.raises(ParameterError, match=r"^region damping = 1.0 is not allowed"):
-        PoleRegion(damping=1.0)
+    with pytest.raises(ParameterError, match=r"^region damping_ratio = 1.0 is not allowed"):
+        PoleRegion(damping_ratio=1.0)
     with pytest.raises(ParameterError, match=r"^rtol = 0.0 is not allowed; allowed: finite"):
         lqr_batch(np.eye(2), np.ones((2, 1)), np.eye(2), 1.0, rtol=0.0)
     with pytest.raises(ParameterError, match=r"^p = None has type NoneType; expected a rwsteer"):

@@ -9,7 +9,7 @@ Examples
 >>> from rwsteer.design import PoleRegion, damping_schedule
 >>> from rwsteer.models import Parameters
 >>> from rwsteer.testing import assert_schedule_in_region
->>> region = PoleRegion(decay=0.2, damping=0.2)
+>>> region = PoleRegion(decay=0.2, damping_ratio=0.2)
 >>> schedule = damping_schedule(Parameters.reference(), np.arange(2.0, 31.0), region)
 >>> assert_schedule_in_region(schedule)
 """
