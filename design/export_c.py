@@ -244,7 +244,7 @@ def _check_region(region: object) -> PoleRegion | None:
         return parse_region(region, base=DEFAULT_REGION)
     raise ParameterError(
         f"region = {region!r} is not allowed; allowed: a PoleRegion or "
-        "'decay=S,damping=Z,frequency=W'"
+        "'decay=S,damping_ratio=Z,frequency=W'"
     )
 
 
@@ -687,7 +687,7 @@ def export_c(
         the other methods (giving it raises).
     region
         Pole region of ``optimal-damping``: a :class:`PoleRegion`, or the text form
-        ``"decay=S,damping=Z,frequency=W"`` whose keys override :data:`DEFAULT_REGION`
+        ``"decay=S,damping_ratio=Z,frequency=W"`` whose keys override :data:`DEFAULT_REGION`
         (the others keep its values); :data:`DEFAULT_REGION` when omitted. Only
         for ``optimal-damping`` (giving it otherwise raises).
     real

@@ -41,7 +41,7 @@ __all__ = [
 MAX_SPEEDS = 1_000_000
 """Largest speed grid a command accepts."""
 
-REGION_METAVAR = "decay=S,damping=Z,frequency=W"
+REGION_METAVAR = "decay=S,damping_ratio=Z,frequency=W"
 
 
 class CliError(Exception):
@@ -179,7 +179,7 @@ def add_speed_args(p: argparse.ArgumentParser, *, default: str | None = None) ->
 
 
 def add_region_arg(p: argparse._ActionsContainer, *, help: str) -> None:
-    """``--region decay=S,damping=Z,frequency=W``."""
+    """``--region decay=S,damping_ratio=Z,frequency=W``."""
     p.add_argument("--region", default=None, metavar=REGION_METAVAR, help=help)
 
 

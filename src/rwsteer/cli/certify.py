@@ -49,7 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "(design it for a slightly tighter region than --region: a schedule "
         "on the boundary of the certified region cannot be certified)",
     )
-    add_region_arg(p, help="region to certify (default decay=0.2,damping=0.2)")
+    add_region_arg(p, help="region to certify (default decay=0.2,damping_ratio=0.2)")
     p.add_argument(
         "--cf-mismatch",
         type=nonnegative_float,

@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_region_arg(
         p,
         help="pole region checked (and designed for by optimal-damping); "
-        "default decay=0.2,damping=0.2",
+        "default decay=0.2,damping_ratio=0.2",
     )
     p.add_argument(
         "--rho",

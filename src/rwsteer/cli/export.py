@@ -54,7 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="synthetic damping at the hand wheel [N m s/rad] for emulation and feel-lqr "
         "(default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
     )
-    add_region_arg(group, help="pole region of optimal-damping (default decay=0.2,damping=0.2)")
+    add_region_arg(
+        group, help="pole region of optimal-damping (default decay=0.2,damping_ratio=0.2)"
+    )
     add_vehicle_args(p)
     p.add_argument(
         "--real",

@@ -132,7 +132,7 @@ def _fig4_arguments(p: argparse.ArgumentParser) -> None:
     add_vehicle_args(p)
     add_output_args(p, default="results/fig4")
     _speeds_arg(p, "10 and 20")
-    add_region_arg(p, help="target pole region (default decay=0.2,damping=0.2)")
+    add_region_arg(p, help="target pole region (default decay=0.2,damping_ratio=0.2)")
     p.add_argument("--full", action="store_true", help="use the plant with inductance")
 
 
@@ -157,7 +157,7 @@ def _fig5_arguments(p: argparse.ArgumentParser) -> None:
         metavar="D",
         help="synthetic damping [N m s/rad] (default: optimal for --region)",
     )
-    add_region_arg(p, help="region for the optimal damping (default decay=0.2,damping=0.2)")
+    add_region_arg(p, help="region for the optimal damping (default decay=0.2,damping_ratio=0.2)")
 
 
 def _fig5(args: argparse.Namespace) -> int:

@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speeds", metavar="START:STOP:STEP", help="speed grid [m/s] (default 1:40:0.1)"
     )
-    add_region_arg(p, help="pole region (default decay=0.2,damping=0.2)")
+    add_region_arg(p, help="pole region (default decay=0.2,damping_ratio=0.2)")
     p.add_argument(
         "--designs",
         default=",".join(DESIGNS),
