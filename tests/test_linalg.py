@@ -2,8 +2,9 @@
 
 References: :func:`numpy.poly` (eigenvalues multiplied out), python-control's
 frequency response of a state-space system (a linear solve), determinants
-(:func:`numpy.linalg.det`) at sample points, and closed forms (2 × 2 matrices,
-triangular and companion matrices), never the code under test.
+(:func:`numpy.linalg.det`) at sample points, closed forms (2 × 2 matrices,
+triangular and companion matrices), and for the balancing LAPACK's own ``dgebal``
+through :func:`scipy.linalg.matrix_balance` (bit for bit), never the code under test.
 
 Tolerances. Coefficients are compared on the scale where the roots live: with
 ``γ = max(1, ‖A‖_F)`` (a bound on every eigenvalue modulus) the error measure is
@@ -21,6 +22,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -31,8 +33,10 @@ from rwsteer.design import emulation_closed_loop_family
 from rwsteer.design._linalg import (
     adjugate_charpoly,
     affine_charpoly,
+    balance,
     balancing_scales,
     charpoly,
+    common_balance,
     poly_from_roots,
 )
 from rwsteer.models import Parameters
@@ -247,9 +251,258 @@ def pole_distance(a: NDArray[np.complex128], b: NDArray[np.complex128]) -> float
     return float(cost[r, c].max())
 
 
+def scipy_balance(A: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The oracle: LAPACK's ``dgebal`` job ``'S'`` matrix by matrix, through scipy."""
+    B = np.empty_like(A)
+    t = np.empty(A.shape[:2])
+    for k in range(A.shape[0]):
+        with np.errstate(invalid="ignore"):  # scipy's int cast of the unused permutation
+            B[k], (t[k], _) = sla.matrix_balance(A[k], permute=False, separate=True)
+    return B, t
+
+
+def assert_powers_of_two(t: FloatArray) -> None:
+    mantissa, _ = np.frexp(t)
+    assert np.all(mantissa == 0.5)  # powers of two: the similarity is exact
+
+
+def assert_exact_similarity(A: FloatArray, B: FloatArray, t: FloatArray) -> None:
+    """``B = diag(t)⁻¹ A diag(t)`` entry by entry (one ``ldexp`` each), and back.
+
+    Exact when no entry under- or overflows at any step of the balancing, which holds
+    for the matrices this is used on (entries far from both ends of the double range).
+    """
+    _, e = np.frexp(t)
+    shift = e[:, None, :] - e[:, :, None]
+    np.testing.assert_array_equal(B, np.ldexp(A, shift))
+    np.testing.assert_array_equal(np.ldexp(B, -shift), A)
+
+
 @settings(max_examples=60)
 @given(data=st.data(), A=matrices())
 def test_balancing_is_an_exact_similarity_that_keeps_the_eigenvalues(
+    data: st.DataObject, A: FloatArray
+) -> None:
+    """Badly scaled states ``T A T⁻¹`` (``T`` powers of two up to 2³⁰): the scales are
+    powers of two, undoing them is exact, and the eigenvalues are unchanged."""
+    N, n, _ = A.shape
+    e = data.draw(arrays(np.int64, (N, n), elements=st.integers(-30, 30)))
+    t = np.exp2(e.astype(float))
+    A_bad = A * t[:, :, None] / t[:, None, :]
+    B, d = balance(A_bad)
+    assert d.shape == (N, n) and B.shape == A.shape
+    assert_powers_of_two(d)
+    np.testing.assert_array_equal(B, A_bad * d[:, None, :] / d[:, :, None])
+    np.testing.assert_array_equal(B * d[:, :, None] / d[:, None, :], A_bad)
+    for k in range(N):
+        # Eigenvalues of similar matrices, both from LAPACK (which balances again): the
+        # differences are rounding, bounded by ε ‖A‖ times the eigenvalue condition
+        # numbers; 1e-6 relative to max(1, ‖A‖) is far above that for these draws
+        # (random matrices whose eigenvalues may be close) and far below any change of
+        # the spectrum.
+        ev_bad = np.linalg.eigvals(A_bad[k])
+        ev_bal = np.linalg.eigvals(B[k])
+        ev_ref = np.linalg.eigvals(A[k])
+        tol = 1e-6 * max(1.0, float(np.linalg.norm(A[k])))
+        assert pole_distance(ev_bal, ev_ref) <= tol
+        assert pole_distance(ev_bad, ev_ref) <= tol
+
+
+def test_balancing_undoes_a_bad_state_scaling() -> None:
+    """A well-scaled matrix spoilt by state scales ``10⁻⁶ .. 10⁶``: balancing brings the
+    norm back to within a small factor of the original's (powers of two cannot do better
+    than a factor √2 per state) and far below the spoilt norm."""
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((20, 5, 5))
+    t = 10.0 ** np.array([-6.0, -3.0, 0.0, 3.0, 6.0])
+    A_bad = A * t[None, :, None] / t[None, None, :]
+    B, d = balance(A_bad)
+    np.testing.assert_array_equal(B, A_bad * d[:, None, :] / d[:, :, None])
+    for k in range(20):
+        assert np.linalg.norm(B[k]) <= 8.0 * np.linalg.norm(A[k])
+        assert np.linalg.norm(B[k]) <= 1e-4 * np.linalg.norm(A_bad[k])
+    # balancing keeps the characteristic polynomial (here with the Hessenberg charpoly)
+    for k in range(3):
+        ref = np.real(np.poly(A[k]))[::-1]
+        assert scaled_error(charpoly(A_bad[k : k + 1])[0], ref, gamma_of(A[k])) <= COEF_RTOL
+
+
+def test_balancing_leaves_decoupled_states_alone() -> None:
+    A = np.diag([1.0, -2.0, 3.0])[None]
+    for stack in (A, np.repeat(A, 20, axis=0)):  # LAPACK itself, and the vectorised loop
+        B, t = balance(stack)
+        np.testing.assert_array_equal(t, np.ones((stack.shape[0], 3)))
+        np.testing.assert_array_equal(B, stack)
+    with pytest.raises(ValueError, match="shape"):
+        balance(np.zeros((3, 3)))
+    bad = np.repeat(A, 20, axis=0)
+    bad[5, 0, 1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        balance(bad)
+
+
+@settings(max_examples=40)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 6),
+    spread=st.floats(0.0, 12.0),
+    extreme=st.booleans(),
+)
+def test_balancing_equals_scipy_matrix_balance(
+    seed: int, n: int, spread: float, extreme: bool
+) -> None:
+    """The vectorised gebal scaling (>= 16 matrices) is scipy's, scaling and matrix."""
+    rng = np.random.default_rng(seed)
+    count = 20
+    A = rng.normal(size=(count, n, n)) * 10.0 ** rng.uniform(-spread, spread, (count, n, n))
+    A[rng.uniform(size=A.shape) < 0.2] = 0.0
+    if extreme:  # entries beyond 2^±450: these matrices go to scipy itself
+        A[0] *= 1e250
+        A[1] *= 1e-250
+    B, T = balance(A)
+    for k in range(count):
+        with np.errstate(invalid="ignore"):  # scipy's int cast of the unused permutation
+            Bk, (Tk, _) = sla.matrix_balance(A[k], permute=False, separate=True)
+        np.testing.assert_array_equal(T[k], Tk)
+        np.testing.assert_array_equal(B[k], Bk)
+        assert np.all(np.log2(T[k]) == np.round(np.log2(T[k])))  # powers of two
+
+
+TINY = float(np.finfo(float).tiny)
+extreme_entries = st.one_of(
+    st.just(0.0),
+    st.floats(1e-300, 1e300),
+    st.floats(-1e300, -1e-300),
+    st.floats(5e-324, TINY, exclude_max=True),  # subnormal
+    st.floats(-TINY, -5e-324, exclude_min=True),
+)
+"""Entries from the whole double range: zeros, subnormals, 1e-300 .. 1e300 (both signs)."""
+
+
+@settings(max_examples=60)
+@given(
+    A=st.integers(1, 6).flatmap(lambda n: arrays(np.float64, (16, n, n), elements=extreme_entries))
+)
+def test_balancing_of_extreme_entries_equals_scipy(A: FloatArray) -> None:
+    """Zeros, subnormals and entries 1e-300 .. 1e300: LAPACK's scalings and matrices bit for
+    bit (most such matrices go to scipy itself, the others through the vectorised loop),
+    finite powers of two. (The similarity is not exact here, for LAPACK either: a tiny
+    entry divided by a large factor underflows before it is multiplied back.)"""
+    B, t = balance(A)
+    B_ref, t_ref = scipy_balance(A)
+    np.testing.assert_array_equal(t, t_ref)
+    np.testing.assert_array_equal(B, B_ref)
+    assert_powers_of_two(t)
+    assert np.all(np.isfinite(B)) and np.all(t > 0.0) and np.all(np.isfinite(t))
+
+
+mantissas = st.one_of(st.just(0.0), st.floats(1.0, 2.0), st.floats(-2.0, -1.0))
+
+
+@settings(max_examples=60)
+@given(data=st.data(), n=st.integers(1, 6), exponent=st.integers(0, 440))
+def test_balancing_of_wide_exponents_equals_scipy(
+    data: st.DataObject, n: int, exponent: int
+) -> None:
+    """Entries ``m 2^e``, ``1 <= |m| <= 2`` or 0, ``|e| <= 440`` (the vectorised loop's
+    range, which the scalings may leave): LAPACK's scalings and matrices bit for bit,
+    powers of two; for ``|e| <= 60`` (nothing near under- or overflow, the scalings
+    far from 2^±900) an exact similarity."""
+    shape = (16, n, n)
+    m = data.draw(arrays(np.float64, shape, elements=mantissas))
+    e = data.draw(arrays(np.int64, shape, elements=st.integers(-exponent, exponent)))
+    A = np.ldexp(m, e)
+    B, t = balance(A)
+    B_ref, t_ref = scipy_balance(A)
+    np.testing.assert_array_equal(t, t_ref)
+    np.testing.assert_array_equal(B, B_ref)
+    assert_powers_of_two(t)
+    if exponent <= 60:
+        assert_exact_similarity(A, B, t)
+
+
+@pytest.mark.parametrize("n", [6, 8, 12])
+@pytest.mark.parametrize("e", [150, 250, 299])
+def test_balancing_stops_where_lapack_stops(n: int, e: int) -> None:
+    """A chain ``2^e`` above, ``2^-e`` below the diagonal: every entry is moderate, but the
+    ideal scalings ``2^(e k)`` run past the double range; LAPACK's guards stop them at
+    ``2^±970`` and so must the vectorised loop (the earlier one overflowed here)."""
+    A = np.diag(np.full(n - 1, 2.0**e), 1) + np.diag(np.full(n - 1, 2.0**-e), -1)
+    stack = np.repeat(A[None], 16, axis=0)
+    B, t = balance(stack)
+    B_ref, t_ref = scipy_balance(stack)
+    np.testing.assert_array_equal(t, t_ref)
+    np.testing.assert_array_equal(B, B_ref)
+    assert np.all(np.isfinite(B)) and np.all(np.isfinite(t)) and np.all(t > 0.0)
+
+
+def test_balancing_of_a_stack_is_that_of_each_matrix() -> None:
+    """Each matrix's scaling is independent of the batch (vectorised loop or LAPACK)."""
+    rng = np.random.default_rng(4)
+    A = rng.standard_normal((40, 5, 5)) * 10.0 ** rng.uniform(-8.0, 8.0, (40, 5, 5))
+    B, t = balance(A)
+    for k in range(0, 40, 7):
+        Bk, tk = balance(A[k : k + 1])
+        np.testing.assert_array_equal(tk[0], t[k])
+        np.testing.assert_array_equal(Bk[0], B[k])
+
+
+# ----------------------------------------------------------------- common balancing
+def test_common_balance_of_one_matrix_is_its_balance() -> None:
+    """The scaling depends on the magnitudes only: one matrix, copies of it with either
+    sign, all give ``balance``'s scaling of the matrix."""
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((4, 4)) * 10.0 ** rng.uniform(-6.0, 6.0, (4, 4))
+    _, t = balance(A[None])
+    np.testing.assert_array_equal(common_balance(A[None]), t[0])
+    np.testing.assert_array_equal(common_balance(np.stack([A, -A, A])), t[0])
+
+
+@settings(max_examples=40)
+@given(data=st.data(), A=matrices())
+def test_common_balance_is_lapacks_for_the_envelope(data: st.DataObject, A: FloatArray) -> None:
+    """A set spoilt by one state scaling (powers of two up to 2³⁰): the common scaling is
+    LAPACK's for the entrywise envelope, powers of two, independent of the order of the
+    set, and an exact similarity for every member."""
+    N, n, _ = A.shape
+    e = data.draw(arrays(np.int64, (n,), elements=st.integers(-30, 30)))
+    T = np.exp2(e.astype(float))
+    mats = A * T[None, :, None] / T[None, None, :]
+    t = common_balance(mats)
+    assert t.shape == (n,)
+    _, t_ref = scipy_balance(np.max(np.abs(mats), axis=0)[None])
+    np.testing.assert_array_equal(t, t_ref[0])
+    np.testing.assert_array_equal(common_balance(mats[::-1]), t)
+    assert_powers_of_two(t)
+    assert_exact_similarity(mats, mats * t[None, None, :] / t[None, :, None], np.tile(t, (N, 1)))
+
+
+def test_common_balance_undoes_a_common_bad_state_scaling() -> None:
+    """Polytope-like sets (a nominal matrix plus small perturbations) spoilt by one state
+    scaling ``10⁻⁶ .. 10⁶``: one scaling brings every member back to within a small
+    factor of its unspoilt norm and far below the spoilt one."""
+    rng = np.random.default_rng(6)
+    T = 10.0 ** np.array([-6.0, -3.0, 0.0, 3.0, 6.0])
+    for _ in range(10):
+        A = rng.standard_normal((5, 5)) + 0.3 * rng.standard_normal((8, 5, 5))
+        mats = A * T[None, :, None] / T[None, None, :]
+        t = common_balance(mats)
+        B = mats * t[None, None, :] / t[None, :, None]
+        for k in range(8):
+            assert np.linalg.norm(B[k]) <= 8.0 * np.linalg.norm(A[k])
+            assert np.linalg.norm(B[k]) <= 1e-4 * np.linalg.norm(mats[k])
+
+
+def test_common_balance_refuses_bad_input() -> None:
+    with pytest.raises(ValueError, match="no matrix"):
+        common_balance(np.zeros((0, 3, 3)))
+    with pytest.raises(ValueError, match="shape"):
+        common_balance(np.zeros((3, 2)))
+
+
+@settings(max_examples=60)
+@given(data=st.data(), A=matrices())
+def test_balancing_scales_is_an_exact_similarity_that_keeps_the_eigenvalues(
     data: st.DataObject, A: FloatArray
 ) -> None:
     """Badly scaled states ``T A T⁻¹`` (``T`` powers of two up to 2³⁰): the scales are
@@ -278,7 +531,7 @@ def test_balancing_is_an_exact_similarity_that_keeps_the_eigenvalues(
         assert pole_distance(ev_bad, ev_ref) <= tol
 
 
-def test_balancing_undoes_a_bad_state_scaling() -> None:
+def test_balancing_scales_undoes_a_bad_state_scaling() -> None:
     """A well-scaled matrix spoilt by state scales ``10⁻⁶ .. 10⁶``: balancing brings the
     norm back to within a small factor of the original's (powers of two cannot do better
     than a factor √2 per state) and far below the spoilt norm."""
@@ -297,7 +550,7 @@ def test_balancing_undoes_a_bad_state_scaling() -> None:
         assert scaled_error(charpoly(A_bad[k : k + 1])[0], ref, gamma_of(A[k])) <= COEF_RTOL
 
 
-def test_balancing_leaves_decoupled_states_alone() -> None:
+def test_balancing_scales_leaves_decoupled_states_alone() -> None:
     A = np.diag([1.0, -2.0, 3.0])[None]
     np.testing.assert_array_equal(balancing_scales(A), np.ones((1, 3)))
     with pytest.raises(ValueError, match="sweeps"):
