@@ -120,9 +120,10 @@ re-solved, always with ``solver=cp.CLARABEL``. Its status must be ``optimal``
 Numerics and verification
 -------------------------
 * The matrices are balanced first by an exact power-of-two diagonal similarity
-  ``Ã = T⁻¹ A T``, per matrix for :func:`certify_batch` (a vectorised form of LAPACK's
-  ``gebal`` scaling, the one :func:`scipy.linalg.matrix_balance` calls: same ``T``), one
-  ``T`` for the whole set in :func:`certify_common` (balancing the entrywise envelope).
+  ``Ã = T⁻¹ A T`` (:func:`rwsteer.design._linalg.balance`: LAPACK's ``gebal`` scaling,
+  the one :func:`scipy.linalg.matrix_balance` calls, vectorised: same ``T``), per matrix
+  for :func:`certify_batch`, one ``T`` for the whole set in :func:`certify_common`
+  (:func:`rwsteer.design._linalg.common_balance`, balancing the entrywise envelope).
   Certificates are computed and checked for ``Ã``; ``P = T P̃ T`` certifies ``A``
   because ``M_D(A, T P̃ T) = (I ⊗ T) M_D(Ã, P̃) (I ⊗ T)`` is a congruence.
 * Nothing is called certified on a candidate's construction or a solver's word:
@@ -150,6 +151,7 @@ import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from ..models.parameters import ParameterError
+from ._linalg import balance, common_balance
 from .regions import PoleRegion
 from .riccati import lyapunov_batch as _lyapunov_stack
 
@@ -202,13 +204,6 @@ _KRONECKER_MAX_N: Final = 8
 """Largest state dimension whose Lyapunov equations are solved as one batched linear system."""
 
 _TINY: Final = float(np.finfo(float).tiny)
-_POW2: Final = np.ldexp(1.0, np.arange(-1074, 1024))
-"""Every power of two of the double range, ``_POW2[k + 1074] = 2^k`` (read-only)."""
-_POW2.flags.writeable = False
-_SAFE_LOW: Final = 2.0**-300
-_SAFE_HIGH: Final = 2.0**300
-_BATCH_BALANCE_MIN: Final = 16
-"""Smallest stack balanced by the vectorised loop (below, one LAPACK call per matrix)."""
 
 _VERIFIED: Final = (
     f"lambda_min(P) > {P_TOLERANCE:g} lambda_max(P), every LMI has "
@@ -401,93 +396,6 @@ def region_lmi_residuals(
 
 
 # ====================================================================== balancing
-def _pow2(k: NDArray[np.int64]) -> FloatArray:
-    """``2.0 ** k`` exactly, elementwise (``k`` clipped to the double range)."""
-    out: FloatArray = _POW2[np.clip(k, -1074, 1023) + 1074]
-    return out
-
-
-def _balance_fast(A: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """:func:`_balance_batch` for matrices whose entries are all in the safe range."""
-    B = np.array(A, dtype=float, copy=True)
-    Bt = np.ascontiguousarray(np.swapaxes(B, -1, -2))  # rows of Bt are the columns of B
-    N, n, _ = B.shape
-    scale = np.ones((N, n))
-    active = np.ones(N, dtype=bool)
-    while active.any():
-        changed = np.zeros(N, dtype=bool)
-        for i in range(n):
-            row, col = B[:, i, :], Bt[:, i, :]
-            r = np.sqrt(np.einsum("ij,ij->i", row, row))
-            c = np.sqrt(np.einsum("ij,ij->i", col, col))
-            ok = active & (c > 0.0) & (r > 0.0)
-            c, r = np.where(ok, c, 1.0), np.where(ok, r, 1.0)
-            t = np.log2(r) - np.log2(c)
-            # Doublings j while c 2^j < r 2^-(j+1), halvings while c 2^-(j+1) >= r 2^j:
-            # estimated from t, corrected by exact power-of-two comparisons.
-            up = np.maximum(np.ceil(0.5 * (t - 1.0)), 0.0).astype(np.int64)
-            up = np.where(c * _pow2(2 * up + 1) >= r, up, up + 1)
-            up = np.where((up > 0) & (c * _pow2(2 * up - 1) >= r), up - 1, up)
-            down = np.maximum(np.ceil(0.5 * (-t - 1.0)), 0.0).astype(np.int64)
-            down = np.where(c * _pow2(-(2 * down + 1)) < r, down, down + 1)
-            down = np.where((down > 0) & (c * _pow2(-(2 * down - 1)) < r), down - 1, down)
-            f = _pow2(np.where(up > 0, up, -down))
-            apply = ok & (c * f + r / f < 0.95 * (c + r))
-            if apply.any():
-                fa = np.where(apply, f, 1.0)[:, None]
-                scale[:, i] *= fa[:, 0]
-                B[:, i, :] /= fa
-                B[:, :, i] *= fa
-                Bt[:, :, i] /= fa
-                Bt[:, i, :] *= fa
-                changed |= apply
-        active = changed
-    return B, scale
-
-
-def _balance_batch(A: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Power-of-two diagonal balancing of each matrix of a stack ``(N, n, n)``.
-
-    LAPACK's ``dgebal`` scaling (job ``'S'``: 2-norms of each row and column including
-    the diagonal, factor 0.95, sweeps over the columns in order until nothing changes),
-    the one :func:`scipy.linalg.matrix_balance` calls, run on all matrices at once with
-    the doubling and halving loops counted in closed form (same scalings). Matrices with
-    a non-zero entry outside ``[2^-300, 2^300]`` in magnitude, where gebal's overflow
-    guards could act, are balanced by :func:`scipy.linalg.matrix_balance` itself. Returns
-    ``(Ã, t)`` with ``Ã_k = diag(t_k)⁻¹ A_k diag(t_k)``, shapes ``(N, n, n)`` and
-    ``(N, n)``; the similarity is exact (powers of two). Stacks of fewer than
-    ``_BATCH_BALANCE_MIN`` matrices are balanced by scipy directly (per-call overhead).
-    """
-    mag = np.abs(A).reshape(A.shape[0], A.shape[1] * A.shape[2])
-    safe = np.all((mag == 0.0) | ((mag >= _SAFE_LOW) & (mag <= _SAFE_HIGH)), axis=1)
-    safe &= A.shape[0] >= _BATCH_BALANCE_MIN  # few matrices: LAPACK's own loop is faster
-    if safe.all():
-        return _balance_fast(A)
-    B = np.array(A, dtype=float, copy=True)
-    scale = np.ones(A.shape[:2])
-    idx = np.flatnonzero(safe)
-    if idx.size:
-        B[idx], scale[idx] = _balance_fast(A[idx])
-    for k in np.flatnonzero(~safe):
-        # scipy casts the (unused) permutation vector to int, which warns for scalings
-        # beyond the int range; the scalings themselves are exact.
-        with np.errstate(invalid="ignore"):
-            B[k], (scale[k], _) = sla.matrix_balance(A[k], permute=False, separate=True)
-    return B, scale
-
-
-def _balancing(mats: FloatArray) -> FloatArray:
-    """Power-of-two diagonal ``T`` (as a vector) balancing a whole stack ``(k, n, n)``.
-
-    The entrywise envelope ``max_i |A_i|`` is balanced, so one ``T`` serves every matrix
-    of the set (a common ``P̃`` in balanced coordinates is a common ``P`` in the original).
-    """
-    envelope = np.max(np.abs(mats), axis=0)
-    _, scale = _balance_batch(envelope[None])
-    out: FloatArray = scale[0]
-    return out
-
-
 def _unbalance(P_scaled: FloatArray, scale: FloatArray) -> FloatArray:
     """``T P̃ T`` for stacks: ``P̃ (..., n, n)``, ``t (..., n)``."""
     out: FloatArray = P_scaled * scale[..., :, None] * scale[..., None, :]
@@ -906,7 +814,7 @@ def _direct(A: FloatArray, region: PoleRegion) -> CertificateBatch:
     """Solver-free certificates of a validated stack ``(N, n, n)`` (see the module)."""
     t0 = time.perf_counter()
     N, n, _ = A.shape
-    scaled, scale = _balance_batch(A)
+    scaled, scale = balance(A)
     poles, V, converged = _eig_batch(scaled)
     norm_A = _norm2(scaled) if N else np.zeros(0)
 
@@ -1153,7 +1061,7 @@ def _solve_common(mats: FloatArray, region: PoleRegion) -> _CommonSolution:
     from . import _sdp  # cvxpy is imported here, on first use
 
     k, n, _ = mats.shape
-    scale = _balancing(mats)
+    scale = common_balance(mats)
     scaled = (mats / scale[None, :, None]) * scale[None, None, :]
     prob = _sdp.problem(n, k, _active_parts(region))
     solver_status, Pt, error = prob.solve(scaled, region, SOLVER_MARGIN)

@@ -5,9 +5,9 @@ Independent references used here: the Chilali–Gahinet matrices are rebuilt wit
 sign pattern is checked against the geometry of :class:`PoleRegion` point by point
 (``tests/lmi_reference.py``); closed loops of the reference machine come from
 ``linearize_sweep`` with the LQR and optimal-damping designs; eigenvalues are
-recomputed with ``numpy.linalg.eigvals``; the balancing is compared with
-``scipy.linalg.matrix_balance``; the SDP (cvxpy + Clarabel) is the second opinion for
-the solver-free certificate.
+recomputed with ``numpy.linalg.eigvals``; the SDP (cvxpy + Clarabel) is the second
+opinion for the solver-free certificate. (The balancing, shared with the damping design,
+is compared with ``scipy.linalg.matrix_balance`` in ``tests/test_linalg.py``.)
 """
 
 from __future__ import annotations
@@ -828,34 +828,6 @@ def test_batch_result_is_an_immutable_sequence() -> None:
     assert batch[0].solve_time == pytest.approx(batch.solve_time / 3)
     empty = certify_batch(np.zeros((0, 3, 3)), region)
     assert len(empty) == 0 and list(empty) == [] and empty.certified.shape == (0,)
-
-
-# ----------------------------------------------------------------- balancing
-@settings(max_examples=40)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    n=st.integers(1, 6),
-    spread=st.floats(0.0, 12.0),
-    extreme=st.booleans(),
-)
-def test_balancing_equals_scipy_matrix_balance(
-    seed: int, n: int, spread: float, extreme: bool
-) -> None:
-    """The vectorised gebal scaling (>= 16 matrices) is scipy's, scaling and matrix."""
-    rng = np.random.default_rng(seed)
-    count = 20
-    A = rng.normal(size=(count, n, n)) * 10.0 ** rng.uniform(-spread, spread, (count, n, n))
-    A[rng.uniform(size=A.shape) < 0.2] = 0.0
-    if extreme:  # entries beyond 2^±300: these matrices go to scipy itself
-        A[0] *= 1e250
-        A[1] *= 1e-250
-    B, T = certificates._balance_batch(A)
-    for k in range(count):
-        with np.errstate(invalid="ignore"):  # scipy's int cast of the unused permutation
-            Bk, (Tk, _) = sla.matrix_balance(A[k], permute=False, separate=True)
-        np.testing.assert_array_equal(T[k], Tk)
-        np.testing.assert_array_equal(B[k], Bk)
-        assert np.all(np.log2(T[k]) == np.round(np.log2(T[k])))  # powers of two
 
 
 # ----------------------------------------------------------------- import cost
