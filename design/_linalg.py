@@ -9,11 +9,10 @@ and the Riccati solvers of :mod:`rwsteer.design.riccati`:
   :func:`scipy.linalg.matrix_balance` with ``permute=False``), an exact (powers of two)
   diagonal similarity that evens out the row and column norms, for stacked matrices;
   :func:`common_balance`: one such scaling for a whole set of matrices;
-  :func:`balancing_scales`: an older, simultaneous-sweep variant of it;
 * :func:`charpoly`, :func:`adjugate_charpoly`, :func:`affine_charpoly`: characteristic
   polynomials ``det(sI − A)``, the numerator ``adj(sI − A) u`` of ``(sI − A)⁻¹ u`` and
   the affine family ``det(sI − A₀ − d M)`` for a rank-one ``M``, all from one
-  controller-Hessenberg reduction (no eigenvalues);
+  controller-Hessenberg reduction (no eigenvalues) after :func:`balance`;
 * :func:`poly_from_roots`: the monic polynomial with given roots (for closed-loop
   polynomials from poles that are already known).
 
@@ -45,7 +44,6 @@ __all__ = [
     "adjugate_charpoly",
     "affine_charpoly",
     "balance",
-    "balancing_scales",
     "charpoly",
     "common_balance",
     "poly_from_roots",
@@ -54,15 +52,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 BoolArray = NDArray[np.bool_]
-
-
-_MAX_STEP = 64.0
-"""Largest ``|log₂|`` change of one balancing scale per sweep.
-
-Far beyond any physical imbalance (it only binds where a row-to-column ratio overflows,
-e.g. subnormal against unit entries), and it keeps the scales of a few sweeps far from
-overflow.
-"""
 
 
 def _as_stack(name: str, A: FloatArray) -> FloatArray:
@@ -316,61 +305,6 @@ def common_balance(mats: FloatArray) -> FloatArray:
     return out
 
 
-def balancing_scales(A: FloatArray, *, sweeps: int = 3) -> FloatArray:
-    """Diagonal similarity ``D`` (powers of two) balancing each matrix of a stack.
-
-    ``D⁻¹ A D`` has comparable off-diagonal row and column 1-norms, as LAPACK's
-    balancing (``gebal`` without permutations), but with all indices updated together
-    in a few vectorised sweeps. The scales are powers of two, so the similarity is
-    exact in floating point: eigenvalues and characteristic polynomials are those of
-    ``A`` bit for bit, while a later reduction works on a matrix whose norm is not
-    dominated by a badly scaled state. For one scaling common to several matrices
-    (e.g. the vertices of a polytope), pass the envelope
-    ``np.max(np.abs(mats), axis=0)[None]``.
-
-    Parameters
-    ----------
-    A
-        Real matrices, shape ``(N, n, n)``, finite (any units; only the magnitudes
-        of the off-diagonal entries matter).
-    sweeps
-        Number of balancing sweeps, >= 0 (three suffice for the plants here: each
-        sweep roughly halves the remaining ``log₂`` imbalance).
-
-    Returns
-    -------
-    numpy.ndarray
-        Diagonals ``d`` of ``D``, shape ``(N, n)``, exact powers of two;
-        ``(D⁻¹ A D)[k, i, j] = A[k, i, j] d[k, j] / d[k, i]``. Rows and columns whose
-        off-diagonal part is zero keep the scale 1.
-
-    Raises
-    ------
-    ValueError
-        ``A`` is not a stack of square matrices or ``sweeps`` is negative.
-    """
-    A = _as_stack("A", A)
-    if isinstance(sweeps, bool) or not isinstance(sweeps, int) or sweeps < 0:
-        raise ValueError(f"sweeps = {sweeps!r}; allowed: an integer >= 0")
-    N, n, _ = A.shape
-    off = ~np.eye(n, dtype=bool)
-    log_d = np.zeros((N, n))
-    B = np.abs(A) * off
-    for _ in range(sweeps):
-        col = B.sum(axis=1)
-        row = B.sum(axis=2)
-        ok = (col > 0.0) & (row > 0.0)
-        with np.errstate(divide="ignore", over="ignore"):
-            ratio = np.where(ok, row, 1.0) / np.where(ok, col, 1.0)  # may overflow to inf
-            step = np.clip(np.round(0.5 * np.log2(ratio)), -_MAX_STEP, _MAX_STEP)
-        e = np.where(ok, step, 0.0)
-        f = np.exp2(e)
-        B = B * f[:, None, :] / f[:, :, None]
-        log_d += e
-    out: FloatArray = np.exp2(log_d)
-    return out
-
-
 # ------------------------------------------------------- controller-Hessenberg form
 def _householder(x: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Unit ``w`` and ``α`` with ``(I − 2wwᵀ) x = α e₁`` per row of ``x`` ``(N, m)``."""
@@ -388,7 +322,7 @@ def _hessenberg_polys(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """The controller-Hessenberg reduction of ``(A, u)`` and its polynomials.
 
-    With ``d = balancing_scales(A)``, an orthogonal ``Q = P₀ P₁ … P_{n−2}`` (Householder
+    With ``(D⁻¹ A D, d) = balance(A)``, an orthogonal ``Q = P₀ P₁ … P_{n−2}`` (Householder
     reflections ``P_k = I − 2 w_k w_kᵀ`` acting on the indices ``k:``) gives
     ``Qᵀ D⁻¹ u = α e₁`` and ``H = Qᵀ (D⁻¹ A D) Q`` upper Hessenberg. La Budde's recursion
     gives the characteristic polynomials ``χ_k`` of the trailing blocks ``H[k:, k:]``,
@@ -399,8 +333,7 @@ def _hessenberg_polys(
     ``W`` ``(N, max(n − 1, 1), n)`` (``W[:, k, k:] = w_k``) and ``d`` ``(N, n)``.
     """
     N, n, _ = A.shape
-    d = balancing_scales(A)
-    H = A * d[:, None, :] / d[:, :, None]
+    H, d = balance(A)
     n_refl = max(n - 1, 1)
     W = np.zeros((N, n_refl, n))
     w, alpha = _householder(u / d)

@@ -34,7 +34,6 @@ from rwsteer.design._linalg import (
     adjugate_charpoly,
     affine_charpoly,
     balance,
-    balancing_scales,
     charpoly,
     common_balance,
     poly_from_roots,
@@ -498,60 +497,3 @@ def test_common_balance_refuses_bad_input() -> None:
         common_balance(np.zeros((0, 3, 3)))
     with pytest.raises(ValueError, match="shape"):
         common_balance(np.zeros((3, 2)))
-
-
-@settings(max_examples=60)
-@given(data=st.data(), A=matrices())
-def test_balancing_scales_is_an_exact_similarity_that_keeps_the_eigenvalues(
-    data: st.DataObject, A: FloatArray
-) -> None:
-    """Badly scaled states ``T A T⁻¹`` (``T`` powers of two up to 2³⁰): the scales are
-    powers of two, undoing them is exact, and the eigenvalues are unchanged."""
-    N, n, _ = A.shape
-    e = data.draw(arrays(np.int64, (N, n), elements=st.integers(-30, 30)))
-    t = np.exp2(e.astype(float))
-    A_bad = A * t[:, :, None] / t[:, None, :]
-    d = balancing_scales(A_bad)
-    assert d.shape == (N, n)
-    mantissa, _ = np.frexp(d)
-    assert np.all(mantissa == 0.5)  # powers of two: the similarity is exact
-    B = A_bad * d[:, None, :] / d[:, :, None]
-    np.testing.assert_array_equal(B * d[:, :, None] / d[:, None, :], A_bad)
-    for k in range(N):
-        # Eigenvalues of similar matrices, both from LAPACK (which balances again): the
-        # differences are rounding, bounded by ε ‖A‖ times the eigenvalue condition
-        # numbers; 1e-6 relative to max(1, ‖A‖) is far above that for these draws
-        # (random matrices whose eigenvalues may be close) and far below any change of
-        # the spectrum.
-        ev_bad = np.linalg.eigvals(A_bad[k])
-        ev_bal = np.linalg.eigvals(B[k])
-        ev_ref = np.linalg.eigvals(A[k])
-        tol = 1e-6 * max(1.0, float(np.linalg.norm(A[k])))
-        assert pole_distance(ev_bal, ev_ref) <= tol
-        assert pole_distance(ev_bad, ev_ref) <= tol
-
-
-def test_balancing_scales_undoes_a_bad_state_scaling() -> None:
-    """A well-scaled matrix spoilt by state scales ``10⁻⁶ .. 10⁶``: balancing brings the
-    norm back to within a small factor of the original's (powers of two cannot do better
-    than a factor √2 per state) and far below the spoilt norm."""
-    rng = np.random.default_rng(3)
-    A = rng.standard_normal((20, 5, 5))
-    t = 10.0 ** np.array([-6.0, -3.0, 0.0, 3.0, 6.0])
-    A_bad = A * t[None, :, None] / t[None, None, :]
-    d = balancing_scales(A_bad)
-    B = A_bad * d[:, None, :] / d[:, :, None]
-    for k in range(20):
-        assert np.linalg.norm(B[k]) <= 8.0 * np.linalg.norm(A[k])
-        assert np.linalg.norm(B[k]) <= 1e-4 * np.linalg.norm(A_bad[k])
-    # balancing keeps the characteristic polynomial (here with the Hessenberg charpoly)
-    for k in range(3):
-        ref = np.real(np.poly(A[k]))[::-1]
-        assert scaled_error(charpoly(A_bad[k : k + 1])[0], ref, gamma_of(A[k])) <= COEF_RTOL
-
-
-def test_balancing_scales_leaves_decoupled_states_alone() -> None:
-    A = np.diag([1.0, -2.0, 3.0])[None]
-    np.testing.assert_array_equal(balancing_scales(A), np.ones((1, 3)))
-    with pytest.raises(ValueError, match="sweeps"):
-        balancing_scales(A, sweeps=-1)
