@@ -37,7 +37,6 @@ from __future__ import annotations
 from typing import Final
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -93,6 +92,8 @@ _BATCH_MIN: Final = 16
 
 def _balance_lapack(A: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``dgebal`` job ``'S'`` on one matrix, through :func:`scipy.linalg.matrix_balance`."""
+    import scipy.linalg as sla  # here: small stacks and extreme entries only (~0.3 s import)
+
     # scipy casts the (unused) permutation vector to int, which warns for scalings
     # beyond the int range; the scalings themselves are exact.
     with np.errstate(invalid="ignore"):

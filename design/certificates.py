@@ -147,7 +147,6 @@ from types import MappingProxyType
 from typing import Any, Final, Literal, cast, overload
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from ..models.parameters import ParameterError
@@ -805,6 +804,8 @@ def _lyapunov_batch(scaled: FloatArray, sigma: float) -> FloatArray:
         # Acᵀ X + X Ac = C with Ac = Bᵀ is B X + X Bᵀ = C.
         X, _ = _lyapunov_stack(np.swapaxes(B, -1, -2), np.broadcast_to(-eye, B.shape))
         return X
+    import scipy.linalg as sla  # here: the per-matrix path only (scipy.linalg costs ~0.3 s)
+
     out = np.full(scaled.shape, np.nan)
     for k in range(N):
         try:
