@@ -156,13 +156,97 @@ class UnstableExportWarning(UserWarning):
     """The exported closed loop is not stable at every checked speed (see the README)."""
 
 
+STANDARD_HEADERS: Final = frozenset(
+    # C99 (7.1.2) and C11
+    [
+        "assert",
+        "complex",
+        "ctype",
+        "errno",
+        "fenv",
+        "float",
+        "inttypes",
+        "iso646",
+        "limits",
+        "locale",
+        "math",
+        "setjmp",
+        "signal",
+        "stdarg",
+        "stdbool",
+        "stddef",
+        "stdint",
+        "stdio",
+        "stdlib",
+        "string",
+        "tgmath",
+        "time",
+        "wchar",
+        "wctype",
+        "stdalign",
+        "stdatomic",
+        "stdnoreturn",
+        "threads",
+        "uchar",
+        "aio",
+        "cpio",
+        "dirent",
+        "dlfcn",
+        "fcntl",
+        "fmtmsg",
+        "fnmatch",
+        "ftw",
+        "glob",
+        "grp",
+        "iconv",
+        "langinfo",
+        "libgen",
+        "monetary",
+        "mqueue",
+        "ndbm",
+        "netdb",
+        "nl_types",
+        "poll",
+        "pthread",
+        "pwd",
+        "regex",
+        "sched",
+        "search",
+        "semaphore",
+        "spawn",
+        "strings",
+        "stropts",
+        "syslog",
+        "tar",
+        "termios",
+        "trace",
+        "ulimit",
+        "unistd",
+        "utime",
+        "utmpx",
+        "wordexp",
+        "alloca",
+        "malloc",
+        "memory",
+        "endian",
+        "features",
+    ]
+)
+"""Header names a prefix must not take (compared case-insensitively): ``<prefix>.h`` in
+the export folder would shadow ``#include <name.h>`` for every file compiled with that
+folder on the include path (and on case-insensitive file systems ``Math.h`` is
+``math.h``)."""
+
+
 def check_prefix(prefix: object) -> str:
     """Return ``prefix`` if it can start the exported C names, else raise.
 
     The prefix must be an ASCII C identifier (letters, digits, underscores, not
     starting with a digit), must not start with an underscore (such names are reserved
-    for the C implementation, C99 7.1.3), must not be a C99 keyword, and is at most
-    :data:`MAX_PREFIX_LENGTH` characters long.
+    for the C implementation, C99 7.1.3), must not be a C99 keyword nor, in any letter
+    case, the name of a standard C or POSIX header (:data:`STANDARD_HEADERS`: the export's
+    ``<prefix>.h`` would shadow it), and is at most :data:`MAX_PREFIX_LENGTH` characters
+    long.
 
     Raises
     ------
@@ -185,6 +269,11 @@ def check_prefix(prefix: object) -> str:
         raise ParameterError(f"prefix {prefix!r} is not a valid C identifier; {rule}")
     if prefix in C99_KEYWORDS:
         raise ParameterError(f"prefix {prefix!r} is a C99 keyword; {rule}")
+    if prefix.lower() in STANDARD_HEADERS:
+        raise ParameterError(
+            f"prefix {prefix!r} would write {prefix}.h, which shadows the standard header "
+            f"<{prefix.lower()}.h> on the include path; choose another prefix ({rule})"
+        )
     if len(prefix) > MAX_PREFIX_LENGTH:
         raise ParameterError(f"prefix {prefix!r} has {len(prefix)} characters; {rule}")
     return prefix

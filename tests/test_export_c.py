@@ -1020,3 +1020,27 @@ def test_cli_warns_about_an_unstable_design(
     )
     assert code == 0
     assert err.startswith("rwsteer: warning:") and "not stable" in err
+
+
+@pytest.mark.parametrize("prefix", ["math", "stddef", "Math", "STDIO", "unistd", "string"])
+def test_prefix_of_a_standard_header_is_refused(prefix: str) -> None:
+    with pytest.raises(ParameterError, match=r"shadows the standard header <\w+\.h>"):
+        check_prefix(prefix)
+
+
+def test_standard_header_list_has_the_c99_headers() -> None:
+    from rwsteer.design.export_c import STANDARD_HEADERS
+
+    c99 = "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp"
+    c99 += " signal stdarg stdbool stddef stdint stdio stdlib string tgmath time wchar wctype"
+    assert set(c99.split()) <= STANDARD_HEADERS
+    assert check_prefix("mathlib") == "mathlib"  # a name that only starts like one is fine
+
+
+def test_cli_refuses_a_header_prefix(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _, err = run(monkeypatch, capsys, "export-c", "--method", "lqr", "--prefix", "math",
+                       "--out", str(tmp_path / "o"))  # fmt: skip
+    assert code == 2 and "shadows the standard header <math.h>" in err
+    assert not (tmp_path / "o").exists()
