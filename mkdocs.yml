@@ -24,6 +24,7 @@ nav:
       - Conventions: conventions.md
       - Designs: designs.md
       - Errata: errata.md
+      - Where the linear model holds: validity.md
   - How-to:
       - Your own machine and region: howto-own-machine.md
       - Reference vehicle: reference-vehicle.md

@@ -358,3 +358,30 @@ def test_study_validation() -> None:
         validity_study(P, (0.0,))
     with pytest.raises(ParameterError, match="metric"):
         validity_study(P, (11.0,), steps=5).error("slip")
+
+
+def test_the_docs_page_quotes_the_default_study() -> None:
+    """docs/validity.md quotes the default run (5, 11, 20 m/s; 241 steps): every number
+    it prints is recomputed here, formatted as on the page, and looked up in it."""
+    page = (Path(__file__).resolve().parent.parent / "docs" / "validity.md").read_text()
+    res = validity_study(Parameters.reference())
+    n_pass = sum(c.passed for c in res.claims())
+    assert f"**{n_pass} of {len(res.claims())} claims pass**" in page
+    ay5 = res.threshold("rear", 5.0, "a_y", 0.05)
+    ay10 = res.threshold("rear", 5.0, "a_y", 0.10)
+    assert (
+        f"| lateral acceleration 5 % | {ay5.a_y_g:.3f} g, {ay5.alpha_F_deg:.2f}° front slip" in page
+    )
+    assert (
+        f"| lateral acceleration 10 % | {ay10.a_y_g:.3f} g, {ay10.alpha_F_deg:.2f}° front slip"
+        in page
+    )
+    f5 = res.threshold("front", 5.0, "axle_force", 0.05)
+    r5 = res.threshold("rear", 5.0, "axle_force", 0.05)
+    assert f"| axle force 5 % | {f5.a_y_g:.3f} g, {r5.slip_deg:.2f}° slip" in page
+    f10 = res.threshold("front", 5.0, "axle_force", 0.10)
+    r10 = res.threshold("rear", 5.0, "axle_force", 0.10)
+    assert f"| axle force 10 % | {f10.a_y_g:.3f} g, {r10.slip_deg:.2f}° slip" in page
+    eF, eR = res.tyre_error_at(5.0)
+    assert f"{100 * eF:.1f} % (front) and {100 * eR:.1f} % (rear)" in page
+    assert f"about **{ay5.a_y_g:.2f} g** and **{ay5.alpha_F_deg:.1f}°**" in page
