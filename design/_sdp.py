@@ -121,7 +121,10 @@ def run_solver(problem: cp.Problem) -> tuple[str, str]:
     except _PASS_THROUGH:
         raise
     except cp.SolverError as exc:
-        return "solver_error", f"cvxpy SolverError: {exc}"
+        # cvxpy's own advice ("Try another solver, or solve with verbose=True ...") is for
+        # someone calling cvxpy; keep only what happened
+        what = str(exc).split(" Try another solver")[0].strip()
+        return "solver_error", f"the SDP solver failed numerically (cvxpy: {what})"
     except BaseException as exc:  # Clarabel panics are BaseExceptions (pyo3 PanicException)
         return "solver_panic", f"Clarabel raised {type(exc).__name__}: {exc}"
     return str(problem.status), ""

@@ -736,10 +736,7 @@ def _refuse_non_empty(out_dir: Path, force: bool) -> None:
         if not out_dir.is_dir():
             raise NotADirectoryError(f"output path {str(out_dir)!r} exists and is not a folder")
         if not force and any(p for p in out_dir.iterdir() if not p.name.endswith(".partial")):
-            raise OutputExistsError(
-                f"output folder {str(out_dir)!r} is not empty; pass force=True (--force) "
-                "to overwrite"
-            )
+            raise OutputExistsError(out_dir)
 
 
 def export_c(

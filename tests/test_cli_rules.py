@@ -4,6 +4,7 @@ per error. Each case failed before the shared helpers of ``rwsteer.cli._args`` e
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -106,3 +107,15 @@ def test_an_option_the_method_does_not_use_is_an_error(
     assert code == 2
     line = one_error_line(err)
     assert words in line and "does not apply to method" in line
+
+
+def test_a_non_empty_output_folder_is_refused_with_the_cli_advice(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "notes.txt").write_text("mine")
+    code, _, err = run(capsys, "export-c", "--method", "lqr", "--out", str(tmp_path))
+    assert code == 2
+    line = one_error_line(err)
+    assert f"output folder {str(tmp_path)!r} is not empty; add --force to overwrite" in line
+    assert "force=True" not in line  # the library's wording stays in the library
+    assert (tmp_path / "notes.txt").read_text() == "mine"

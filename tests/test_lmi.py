@@ -318,11 +318,17 @@ def test_clarabel_panic_gives_not_certified(monkeypatch: pytest.MonkeyPatch) -> 
 
 def test_solver_error_gives_not_certified(monkeypatch: pytest.MonkeyPatch) -> None:
     def fail(self: cp.Problem, *args: object, **kwargs: object) -> None:
-        raise cp.SolverError("Solver 'CLARABEL' failed.")
+        raise cp.SolverError(
+            "Solver 'CLARABEL' failed. Try another solver, or solve with verbose=True for "
+            "more information."
+        )
 
     monkeypatch.setattr(cp.Problem, "solve", fail)
     cert = certify_common(np.diag([-1.0, -2.0])[None], PoleRegion(decay=0.5))
     assert (cert.status, cert.solver_status) == ("not-certified", "solver_error")
+    # what happened, without cvxpy's advice to its own callers
+    assert "Solver 'CLARABEL' failed." in cert.message
+    assert "verbose" not in cert.message
     # The solver-free certificate does not touch cvxpy.
     assert certify(np.diag([-1.0, -2.0]), PoleRegion(decay=0.5)).certified
 

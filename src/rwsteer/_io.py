@@ -56,9 +56,7 @@ def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
             raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
         cleanup_partials(out)
         if any(out.iterdir()) and not force:
-            raise OutputExistsError(
-                f"output folder {str(out)!r} is not empty; pass force=True (--force) to overwrite"
-            )
+            raise OutputExistsError(out)
     out.mkdir(parents=True, exist_ok=True)
     return out
 
@@ -259,9 +257,7 @@ def staged_output_dir(path: str | Path, *, force: bool = False) -> Iterator[Path
         if out.exists() and not out.is_dir():
             raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
         if out.exists() and any(out.iterdir()) and not force:
-            raise OutputExistsError(
-                f"output folder {str(out)!r} is not empty; pass force=True (--force) to overwrite"
-            )
+            raise OutputExistsError(out)
 
     check()
     _remove_stale_staging(parent)

@@ -20,6 +20,8 @@ This module imports nothing from the rest of rwsteer, so every layer (``models``
 
 from __future__ import annotations
 
+import os
+
 __all__ = [
     "OutputExistsError",
     "ParameterError",
@@ -66,4 +68,14 @@ class OutputExistsError(FileExistsError):
     Raised by the writers of studies, figures and exported C code before anything is
     written; pass ``force=True`` (``--force`` on the command line) to overwrite. A
     :class:`FileExistsError` (and so an :class:`OSError`).
+
+    Parameters
+    ----------
+    path
+        The output folder; kept as :attr:`path` so that a front end can word its own
+        advice (the command line says ``--force``).
     """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = os.fspath(path)
+        super().__init__(f"output folder {self.path!r} is not empty; pass force=True to overwrite")

@@ -104,7 +104,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except OSError as exc:
         # OSError: the output folder (OutputExistsError, NotADirectoryError, permissions)
-        print(f"rwsteer: error: {_one_line(exc)}", file=sys.stderr)
+        from rwsteer.errors import OutputExistsError
+
+        if isinstance(exc, OutputExistsError):
+            msg = f"output folder {exc.path!r} is not empty; add --force to overwrite"
+        else:
+            msg = _one_line(exc)
+        print(f"rwsteer: error: {msg}", file=sys.stderr)
         return 2
     except Exception as exc:
         from rwsteer.models.parameters import ParameterError

@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or _default_out(args.vehicle)
     out_path = Path(out)
     if out_path.exists() and any(out_path.iterdir()) and not args.force:
-        raise OutputExistsError(f"output folder {out!r} is not empty; pass --force to overwrite")
+        raise OutputExistsError(out)
     # SIGTERM behaves like Ctrl-C: the staging folder is removed, nothing partial stays.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
