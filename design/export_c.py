@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
-from .._io import OutputExistsError, prepare_output_dir, write_text
+from .._io import check_output_dir, staged_output_dir, write_text
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import (
     ParameterError,
@@ -731,14 +731,6 @@ def _readme(
 
 
 # ------------------------------------------------------------------ the export
-def _refuse_non_empty(out_dir: Path, force: bool) -> None:
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise NotADirectoryError(f"output path {str(out_dir)!r} exists and is not a folder")
-        if not force and any(p for p in out_dir.iterdir() if not p.name.endswith(".partial")):
-            raise OutputExistsError(out_dir)
-
-
 def export_c(
     method: Method,
     params: Parameters,
@@ -838,7 +830,7 @@ def export_c(
         raise ParameterError(f"region is not used by method {method!r}; it applies to {users}")
     v = _check_speeds(speeds, real)
     out = Path(out_dir)
-    _refuse_non_empty(out, force)
+    check_output_dir(out, force=force)  # refuse before computing
 
     design = _design(m, params, v, d, reg, conv, back_emf_compensation)
     files: dict[str, str] = {}
@@ -896,8 +888,11 @@ def export_c(
     )
     files["CMakeLists.txt"] = tpl.cmake_lists(prefix=prefix, emulation=method == "emulation")
 
-    folder = prepare_output_dir(out, force=force)
-    written = [write_text(folder / name, files[name]) for name in names]
+    with staged_output_dir(out, force=force) as stage:
+        for name in names:
+            write_text(stage / name, files[name])
+    folder = out
+    written = [folder / name for name in names]
     unstable = _unstable_speeds(design)
     if unstable:
         warnings.warn(

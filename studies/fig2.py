@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._io import prepare_output_dir, save_figure, write_csv, write_json, write_text
+from .._io import save_figure, staged_output_dir, write_csv, write_json, write_text
 from ..models import (
     ParameterError,
     Parameters,
@@ -425,45 +425,46 @@ class Fig2Result:
         OutputExistsError
             ``out_dir`` is not empty and ``force`` is false.
         """
-        out = prepare_output_dir(out_dir, force=force)
-        written: list[Path] = []
-        for name in PANELS:
-            panel = self.panels[name]
-            written.append(write_csv(out / f"{name}.csv", panel.csv_header(), panel.csv_rows()))
-            written += save_figure(self.plot_panel(name), out / name)
-        written.append(
-            write_csv(
-                out / "fig2d_onset.csv",
-                [
-                    "d_S factor",
-                    "d_S [N m s/rad]",
-                    "onset speed [m/s]",
-                    "kind",
-                    "frequency [rad/s]",
-                ],
-                [
+        with staged_output_dir(out_dir, force=force) as out:
+            written: list[Path] = []
+            for name in PANELS:
+                panel = self.panels[name]
+                written.append(write_csv(out / f"{name}.csv", panel.csv_header(), panel.csv_rows()))
+                written += save_figure(self.plot_panel(name), out / name)
+            written.append(
+                write_csv(
+                    out / "fig2d_onset.csv",
                     [
-                        _num(d.factor),
-                        _num(d.d_S),
-                        "" if d.onset is None else _num(d.onset.speed),
-                        "stable" if d.onset is None else d.onset.kind,
-                        "" if d.onset is None else _num(d.onset.frequency),
-                    ]
-                    for d in self.damping_onsets
-                ],
+                        "d_S factor",
+                        "d_S [N m s/rad]",
+                        "onset speed [m/s]",
+                        "kind",
+                        "frequency [rad/s]",
+                    ],
+                    [
+                        [
+                            _num(d.factor),
+                            _num(d.d_S),
+                            "" if d.onset is None else _num(d.onset.speed),
+                            "stable" if d.onset is None else d.onset.kind,
+                            "" if d.onset is None else _num(d.onset.frequency),
+                        ]
+                        for d in self.damping_onsets
+                    ],
+                )
             )
-        )
-        written.append(
-            write_csv(
-                out / "fig2d_min_damping.csv",
-                ["speed [m/s]", "minimum d_S [N m s/rad]"],
-                [[_num(v), "" if d is None else _num(d)] for v, d in self.minimum_damping],
+            written.append(
+                write_csv(
+                    out / "fig2d_min_damping.csv",
+                    ["speed [m/s]", "minimum d_S [N m s/rad]"],
+                    [[_num(v), "" if d is None else _num(d)] for v, d in self.minimum_damping],
+                )
             )
-        )
-        written += write_claims(out, self._claims)
-        written.append(write_text(out / "fig2.md", self.summary_markdown()))
-        written.append(write_json(out / "fig2.json", self.to_json()))
-        return written
+            written += write_claims(out, self._claims)
+            written.append(write_text(out / "fig2.md", self.summary_markdown()))
+            written.append(write_json(out / "fig2.json", self.to_json()))
+        # the files were written into the staging folder, now moved into place
+        return [Path(out_dir) / p.name for p in written]
 
 
 # --------------------------------------------------------------------- helpers

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._io import prepare_output_dir, save_figure, write_csv
+from .._io import save_figure, staged_output_dir, write_csv
 from ..design.damping import (
     DEFAULT_DAMPING_RANGE,
     DampingSchedule,
@@ -222,47 +222,50 @@ class Fig4Result:
         OutputExistsError
             ``out_dir`` is not empty and ``force`` is false.
         """
-        out = prepare_output_dir(out_dir, force=force)
-        written: list[Path] = []
-        for k, v in enumerate(self.speeds):
-            stem = out / f"fig4_v{v:g}"
-            written += save_figure(self.plot(k), stem)
-            rows = [
-                (f"{d:.12g}", str(j), f"{z.real:.12g}", f"{z.imag:.12g}")
-                for i, d in enumerate(self.dampings)
-                for j, z in enumerate(self.poles[k, i])
+        with staged_output_dir(out_dir, force=force) as out:
+            written: list[Path] = []
+            for k, v in enumerate(self.speeds):
+                stem = out / f"fig4_v{v:g}"
+                written += save_figure(self.plot(k), stem)
+                rows = [
+                    (f"{d:.12g}", str(j), f"{z.real:.12g}", f"{z.imag:.12g}")
+                    for i, d in enumerate(self.dampings)
+                    for j, z in enumerate(self.poles[k, i])
+                ]
+                written.append(
+                    write_csv(
+                        Path(f"{stem}.csv"), ("damping_Nms_per_rad", "pole", "re", "im"), rows
+                    )
+                )
+            summary_rows = [
+                (f"{v:g}", f"{ds:.12g}", str(bool(fs)), f"{do:.12g}", str(bool(fo)), f"{m:.6g}")
+                for v, ds, fs, do, fo, m in zip(
+                    self.speeds,
+                    self.stability.damping,
+                    self.stability.feasible,
+                    self.optimal.damping,
+                    self.optimal.feasible,
+                    self.optimal.margin,
+                    strict=True,
+                )
             ]
             written.append(
-                write_csv(Path(f"{stem}.csv"), ("damping_Nms_per_rad", "pole", "re", "im"), rows)
+                write_csv(
+                    out / "fig4_optimal.csv",
+                    (
+                        "speed_m_per_s",
+                        "d_stable_Nms_per_rad",
+                        "stable_feasible",
+                        "d_opt_Nms_per_rad",
+                        "region_feasible",
+                        "region_margin_per_s",
+                    ),
+                    summary_rows,
+                )
             )
-        summary_rows = [
-            (f"{v:g}", f"{ds:.12g}", str(bool(fs)), f"{do:.12g}", str(bool(fo)), f"{m:.6g}")
-            for v, ds, fs, do, fo, m in zip(
-                self.speeds,
-                self.stability.damping,
-                self.stability.feasible,
-                self.optimal.damping,
-                self.optimal.feasible,
-                self.optimal.margin,
-                strict=True,
-            )
-        ]
-        written.append(
-            write_csv(
-                out / "fig4_optimal.csv",
-                (
-                    "speed_m_per_s",
-                    "d_stable_Nms_per_rad",
-                    "stable_feasible",
-                    "d_opt_Nms_per_rad",
-                    "region_feasible",
-                    "region_margin_per_s",
-                ),
-                summary_rows,
-            )
-        )
-        written += write_claims(out, self.claims())
-        return written
+            written += write_claims(out, self.claims())
+        # the files were written into the staging folder, now moved into place
+        return [Path(out_dir) / p.name for p in written]
 
 
 def fig4_study(

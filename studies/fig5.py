@@ -19,7 +19,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._io import prepare_output_dir, save_figure, write_csv
+from .._io import save_figure, staged_output_dir, write_csv
 from ..design.damping import damping_schedule
 from ..design.emulation import emulation_gains
 from ..design.regions import PoleRegion
@@ -199,21 +199,24 @@ class Fig5Result:
         OutputExistsError
             ``out_dir`` is not empty and ``force`` is false.
         """
-        out = prepare_output_dir(out_dir, force=force)
-        written: list[Path] = []
-        header = ["t_s"] + [f"{n}_reduced" for n, _ in SIGNALS] + [f"{n}_full" for n, _ in SIGNALS]
-        for k, v in enumerate(self.speeds):
-            stem = out / f"fig5_v{v:g}"
-            written += save_figure(self.plot(k), stem)
-            rows = (
-                [f"{self.t[i]:.6g}"]
-                + [f"{x:.10g}" for x in self.reduced[k, i]]
-                + [f"{x:.10g}" for x in self.full[k, i]]
-                for i in range(self.t.shape[0])
+        with staged_output_dir(out_dir, force=force) as out:
+            written: list[Path] = []
+            header = (
+                ["t_s"] + [f"{n}_reduced" for n, _ in SIGNALS] + [f"{n}_full" for n, _ in SIGNALS]
             )
-            written.append(write_csv(Path(f"{stem}.csv"), header, rows))
-        written += write_claims(out, self.claims())
-        return written
+            for k, v in enumerate(self.speeds):
+                stem = out / f"fig5_v{v:g}"
+                written += save_figure(self.plot(k), stem)
+                rows = (
+                    [f"{self.t[i]:.6g}"]
+                    + [f"{x:.10g}" for x in self.reduced[k, i]]
+                    + [f"{x:.10g}" for x in self.full[k, i]]
+                    for i in range(self.t.shape[0])
+                )
+                written.append(write_csv(Path(f"{stem}.csv"), header, rows))
+            written += write_claims(out, self.claims())
+        # the files were written into the staging folder, now moved into place
+        return [Path(out_dir) / p.name for p in written]
 
 
 def fig5_study(

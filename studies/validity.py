@@ -42,7 +42,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._io import prepare_output_dir, save_figure, write_csv, write_json, write_text
+from .._io import save_figure, staged_output_dir, write_csv, write_json, write_text
 from ..models import GRAVITY, ParameterError, Parameters, validate_speeds
 from ..models.nonlinear import (
     SteadyStateError,
@@ -540,44 +540,45 @@ class ValidityResult:
         OutputExistsError
             ``out_dir`` is not empty and ``force`` is false.
         """
-        out = prepare_output_dir(out_dir, force=force)
-        written = [
-            write_csv(out / "steady_states.csv", STEADY_STATE_COLUMNS, self.csv_rows()),
-            write_csv(
-                out / "thresholds.csv",
-                THRESHOLD_COLUMNS,
-                [
+        with staged_output_dir(out_dir, force=force) as out:
+            written = [
+                write_csv(out / "steady_states.csv", STEADY_STATE_COLUMNS, self.csv_rows()),
+                write_csv(
+                    out / "thresholds.csv",
+                    THRESHOLD_COLUMNS,
                     [
-                        t.axle,
-                        _num(t.speed),
-                        t.metric,
-                        _num(100 * t.tolerance),
-                        "yes" if t.reached else "no",
-                        _num(t.delta_deg),
-                        _num(t.a_y_g),
-                        _num(t.alpha_F_deg),
-                        _num(t.alpha_R_deg),
-                        _num(t.slip_deg),
-                    ]
-                    for t in self.thresholds
-                ],
-            ),
-            write_json(
-                out / "parameters.json",
-                {
-                    "parameters": self.params.as_dict(),
-                    "speeds": [float(v) for v in self.speeds],
-                    "axles": list(self.axles),
-                    "tolerances": list(self.tolerances),
-                    "claim": {"a_y_g": self.claim_ay_g, "slip_deg": self.claim_slip_deg},
-                },
-            ),
-            write_text(out / "summary.txt", self.summary_text() + "\n"),
-        ]
-        written += save_figure(self.plot(), out / "validity")
-        written += save_figure(self.plot_tyres(), out / "tyre")
-        written += write_claims(out, self.claims())
-        return written
+                        [
+                            t.axle,
+                            _num(t.speed),
+                            t.metric,
+                            _num(100 * t.tolerance),
+                            "yes" if t.reached else "no",
+                            _num(t.delta_deg),
+                            _num(t.a_y_g),
+                            _num(t.alpha_F_deg),
+                            _num(t.alpha_R_deg),
+                            _num(t.slip_deg),
+                        ]
+                        for t in self.thresholds
+                    ],
+                ),
+                write_json(
+                    out / "parameters.json",
+                    {
+                        "parameters": self.params.as_dict(),
+                        "speeds": [float(v) for v in self.speeds],
+                        "axles": list(self.axles),
+                        "tolerances": list(self.tolerances),
+                        "claim": {"a_y_g": self.claim_ay_g, "slip_deg": self.claim_slip_deg},
+                    },
+                ),
+                write_text(out / "summary.txt", self.summary_text() + "\n"),
+            ]
+            written += save_figure(self.plot(), out / "validity")
+            written += save_figure(self.plot_tyres(), out / "tyre")
+            written += write_claims(out, self.claims())
+        # the files were written into the staging folder, now moved into place
+        return [Path(out_dir) / p.name for p in written]
 
     # ------------------------------------------------------------ figures
     def plot(self) -> Any:

@@ -279,21 +279,63 @@ def test_staged_output_dir_refuses_non_empty_without_force(tmp_path: Path) -> No
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
 
 
-def test_staged_output_dir_force_replaces(tmp_path: Path) -> None:
+def test_staged_output_dir_force_replaces_only_what_it_writes(tmp_path: Path) -> None:
+    """--force replaces the files of this run and never deletes anything else (a notes
+    file beside an old run survives, issue 10 item 1)."""
     out = tmp_path / "study"
     out.mkdir()
-    (out / "old.txt").write_text("old", encoding="utf-8")
+    (out / "notes.txt").write_text("mine", encoding="utf-8")
+    (out / "report.html").write_text("old", encoding="utf-8")
     with staged_output_dir(out, force=True) as stage:
-        write_text(stage / "new.txt", "new")
-        assert (out / "old.txt").exists()  # the old results stay until the new are ready
-    assert [p.name for p in out.iterdir()] == ["new.txt"]
-    assert [p.name for p in tmp_path.iterdir()] == ["study"]  # no trash folder left
-    # a forced run that fails keeps the old folder
+        write_text(stage / "report.html", "new")
+        write_text(stage / "table.csv", "new")
+        assert (out / "report.html").read_text() == "old"  # old results until the new are ready
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "report.html", "table.csv"]
+    assert (out / "notes.txt").read_text() == "mine"
+    assert (out / "report.html").read_text() == "new"
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]  # no staging folder left
+    # a forced run that fails keeps the old files
     with pytest.raises(BoomError), staged_output_dir(out, force=True) as stage:
-        write_text(stage / "newer.txt", "x")
+        write_text(stage / "report.html", "newer")
         raise BoomError
-    assert [p.name for p in out.iterdir()] == ["new.txt"]
-    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+    assert (out / "report.html").read_text() == "new"
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "report.html", "table.csv"]
+
+
+def test_staged_output_dir_into_the_current_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--out .`` works (the staging folder is then inside it) and leaves nothing else."""
+    monkeypatch.chdir(tmp_path)
+    with staged_output_dir(".") as stage:
+        write_text(stage / "a.txt", "a")
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    with staged_output_dir(".", force=True) as stage:
+        write_text(stage / "a.txt", "b")
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    assert (tmp_path / "a.txt").read_text() == "b"
+
+
+def test_check_output_dir_refuses_before_any_work(tmp_path: Path) -> None:
+    from rwsteer._io import check_output_dir
+
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(NotADirectoryError, match="is not a folder"):
+        check_output_dir(tmp_path / "file" / "out")
+    # /sys refuses new entries even to root (mode bits alone would not say so for root)
+    with pytest.raises(PermissionError, match="cannot be written: the folder to create it in"):
+        check_output_dir("/sys/rwsteer-out")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if not os.access(locked, os.W_OK):  # not root: the mode bits count too
+            with pytest.raises(PermissionError, match="is not writable"):
+                check_output_dir(locked / "new")
+    finally:
+        locked.chmod(0o700)
+    assert not (locked / "new").exists()
+    assert list(locked.iterdir()) == []  # the probe leaves nothing
 
 
 def test_staged_output_dir_checks_again_at_the_end(tmp_path: Path) -> None:

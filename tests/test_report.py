@@ -517,8 +517,10 @@ def test_existing_folder_refused_without_force_replaced_with_force(
         write_study(result, out)
     assert sorted(p.name for p in out.iterdir()) == ["old.txt"]  # untouched
     names = write_study(result, out, force=True)
-    assert sorted(p.name for p in out.iterdir()) == sorted(names)
+    # force replaces what the study writes and deletes nothing else (issue 10 item 1)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*names, "old.txt"])
     assert "old.txt" not in names
+    assert (out / "old.txt").read_text(encoding="utf-8") == "keep me"
     assert leftovers(tmp_path) == []
     # an existing empty folder is fine without force
     empty = tmp_path / "empty"

@@ -25,6 +25,7 @@ from .errors import OutputExistsError
 __all__ = [
     "OutputExistsError",
     "atomic_open",
+    "check_output_dir",
     "cleanup_partials",
     "figure_bytes",
     "prepare_output_dir",
@@ -232,47 +233,133 @@ def _remove_stale_staging(parent: Path) -> None:
             shutil.rmtree(d, ignore_errors=True)
 
 
+def _existing_ancestor(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def check_output_dir(path: str | Path, *, force: bool = False) -> Path:
+    """Refuse an output folder before any work: the checks :func:`staged_output_dir`
+    makes, without creating anything.
+
+    Raises
+    ------
+    NotADirectoryError
+        ``path`` (or a parent) exists and is not a folder.
+    OutputExistsError
+        ``path`` is a non-empty folder and ``force`` is false.
+    PermissionError
+        The folder, or the nearest existing parent it would be created in, is not
+        writable.
+    """
+    out = Path(path)
+    base = _existing_ancestor(out)
+    if not base.is_dir():
+        raise NotADirectoryError(f"output path {str(out)!r}: {str(base)!r} is not a folder")
+    existing = base == out.absolute()
+    if existing and not force and any(p for p in out.iterdir() if not _is_ours_temporary(p)):
+        raise OutputExistsError(out)
+    what = "output folder" if existing else "folder to create it in"
+    try:  # a real probe: mode bits, read-only file systems, /sys and /proc alike
+        os.rmdir(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}probe-", dir=base))
+    except OSError as exc:
+        raise PermissionError(
+            f"output folder {str(out)!r} cannot be written: the {what} {str(base)!r} is not "
+            f"writable ({exc.strerror or exc})"
+        ) from None
+    return out
+
+
+def _is_ours_temporary(p: Path) -> bool:
+    return p.name.startswith(STAGING_PREFIX) or (
+        p.name.startswith(".") and p.name.endswith(PARTIAL_SUFFIX)
+    )
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM for the few renames that move a finished run into place,
+    and deliver them afterwards (only possible in the main thread; elsewhere a no-op)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda signum, frame: pending.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if pending:
+            if pending[0] == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise KeyboardInterrupt(f"signal {pending[0]}")
+
+
 @contextlib.contextmanager
 def staged_output_dir(path: str | Path, *, force: bool = False) -> Iterator[Path]:
-    """Build an output folder in a hidden staging folder and move it into place at the end.
+    """Build the files of an output folder in a hidden staging folder, then move them
+    into place at the end.
 
-    The caller writes every file into the yielded staging folder. When the block
-    finishes without an exception the staging folder is renamed to ``path`` (an
-    existing ``path`` is replaced only with ``force``). On any exception, including
-    ``KeyboardInterrupt``, the staging folder is deleted, so an interrupted run leaves
-    no partial output; a run killed outright leaves only a hidden sibling staging
-    folder, which the next run removes.
+    The caller writes every file into the yielded staging folder (flat: no
+    sub-folders). When the block finishes without an exception:
+
+    * a new (or empty) ``path`` gets them at once: the staging folder, a sibling of
+      ``path``, is renamed to ``path``;
+    * an existing non-empty ``path`` (only with ``force``; the staging folder is then
+      inside it) gets each file renamed over the file of the same name. Nothing else in
+      the folder is touched: ``force`` replaces what this run writes and never deletes
+      other files. The renames run with SIGINT/SIGTERM held, so an interrupt leaves the
+      old set or the new one, not a mix.
+
+    On any exception, including ``KeyboardInterrupt``, the staging folder is deleted, so
+    an interrupted run leaves no partial output; a run killed outright leaves only a
+    hidden staging folder, which the next run in the same place removes. ``path`` may be
+    ``.``.
 
     Raises
     ------
     OutputExistsError
         ``path`` exists and is not empty while ``force`` is false (checked before and
         after the block).
+    NotADirectoryError, PermissionError
+        As :func:`check_output_dir`.
     """
     out = Path(path)
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-
-    def check() -> None:
-        if out.exists() and not out.is_dir():
-            raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
-        if out.exists() and any(out.iterdir()) and not force:
-            raise OutputExistsError(out)
-
-    check()
-    _remove_stale_staging(parent)
-    stage = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=parent))
+    check_output_dir(out, force=force)
+    in_place = out.is_dir()
+    home = out if in_place else (out.parent if str(out.parent) else Path("."))
+    home.mkdir(parents=True, exist_ok=True)
+    _remove_stale_staging(home)
+    stage = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=home))
     try:
         yield stage
-        check()
-        os.chmod(stage, 0o777 & ~_umask())  # mkdtemp creates 0700
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=parent))
-            os.replace(out, trash / "old")
-            os.replace(stage, out)
-            shutil.rmtree(trash, ignore_errors=True)
+        for entry in stage.iterdir():
+            if not entry.is_file():
+                raise RuntimeError(f"staging folder holds {entry.name!r}, not a file")
+        if in_place:
+            check_output_dir(out, force=force)
+            with _signals_deferred():
+                for entry in sorted(stage.iterdir()):
+                    os.replace(entry, out / entry.name)
+            os.rmdir(stage)
         else:
-            os.replace(stage, out)
+            if out.exists() and not out.is_dir():
+                raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
+            if out.exists() and any(out.iterdir()):
+                raise OutputExistsError(out)  # created and filled by someone else meanwhile
+            os.chmod(stage, 0o777 & ~_umask())  # mkdtemp creates 0700
+            with _signals_deferred():
+                if out.exists():
+                    os.rmdir(out)  # empty, created meanwhile
+                os.replace(stage, out)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise

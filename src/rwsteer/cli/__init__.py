@@ -80,8 +80,37 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
+def _sigterm_as_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``rwsteer`` console script; returns the exit status."""
+    """Entry point of the ``rwsteer`` console script; returns the exit status.
+
+    SIGTERM is handled like Ctrl-C while the command runs (the handler is restored on
+    return): the output is staged, so an interrupted command leaves no partial files.
+    Called as the console script (``argv`` None), interrupts are ignored once the command
+    has returned, while the interpreter shuts down.
+    """
+    import signal
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt) if main_thread else None
+    try:
+        return _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        if argv is None and main_thread:
+            # the console script: the command has finished (its files are in place or
+            # removed); an interrupt while the interpreter shuts down must not turn the
+            # exit status into "killed by a signal"
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         parser = build_parser()
         words = sys.argv[1:] if argv is None else list(argv)

@@ -61,9 +61,9 @@ def _reproduce(
     int
         0, or :data:`CHECK_FAILED` with ``--check`` when a claim fails.
     """
-    from rwsteer._io import prepare_output_dir
+    from rwsteer._io import check_output_dir
 
-    prepare_output_dir(args.out, force=args.force)  # refuse before computing
+    check_output_dir(args.out, force=args.force)  # refuse before computing
     result = compute()
     written = result.write(args.out, force=args.force)
     print(result.claims_table())

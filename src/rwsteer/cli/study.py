@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from datetime import UTC, datetime
 from pathlib import Path
-from types import FrameType
 from typing import IO, Final
 
 from ._args import add_region_arg, add_vehicle_args, params_from_args, parse_speeds
@@ -39,10 +37,6 @@ class ProgressBar:
         if fraction >= 1.0:
             self.stream.write("\n")
         self.stream.flush()
-
-
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _default_out(vehicle: str) -> str:
@@ -104,7 +98,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study, write the report folder and print a summary; returns 0."""
-    from rwsteer._io import OutputExistsError
+    from rwsteer._io import check_output_dir
     from rwsteer.studies import (
         DEFAULT_SPEEDS,
         check_formats,
@@ -121,35 +115,28 @@ def run(args: argparse.Namespace) -> int:
     region = region_from_args(args.region)
     formats = check_formats(args.formats)
     out = args.out or _default_out(args.vehicle)
-    out_path = Path(out)
-    if out_path.exists() and any(out_path.iterdir()) and not args.force:
-        raise OutputExistsError(out)
-    # SIGTERM behaves like Ctrl-C: the staging folder is removed, nothing partial stays.
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        bar = ProgressBar()
-        result = speed_sweep(
-            params,
-            speeds,
-            region=region,
-            designs=args.designs,
-            damping=args.damping,
-            step_torque=args.step_torque,
-            progress=lambda s, f: bar(s, COMPUTE_SHARE * f),
-        )
-        md = study_metadata(
-            result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
-        )
-        names = write_study(
-            result,
-            out,
-            force=args.force,
-            metadata=md,
-            formats=formats,
-            progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
-        )
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    check_output_dir(out, force=args.force)  # before any work
+    bar = ProgressBar()
+    result = speed_sweep(
+        params,
+        speeds,
+        region=region,
+        designs=args.designs,
+        damping=args.damping,
+        step_torque=args.step_torque,
+        progress=lambda s, f: bar(s, COMPUTE_SHARE * f),
+    )
+    md = study_metadata(
+        result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
+    )
+    names = write_study(
+        result,
+        out,
+        force=args.force,
+        metadata=md,
+        formats=formats,
+        progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
+    )
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
     for s in result.summary():
         print(
