@@ -111,6 +111,11 @@ def gcc(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]
     return proc
 
 
+def sources(folder: Path) -> list[str]:
+    """Every exported ``.c`` of a folder (each is its own translation unit)."""
+    return sorted(p.name for p in folder.glob("*.c") if p.name != "driver.c")
+
+
 def closed_form_gain(
     p: Parameters,
     v: float,
@@ -239,8 +244,9 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[tuple[str, 
             folder = root / f"{method}-{real}"
             _export(method, real, folder)
             so = folder / "librwsteer.so"
-            gcc(*STRICT, "-O2", "-shared", "-fPIC", "rwsteer.c", "-o", so.name, cwd=folder)
-            gcc(*STRICT, "-O2", "-c", "rwsteer.c", "-o", "rwsteer.o", cwd=folder)
+            gcc(*STRICT, "-O2", "-shared", "-fPIC", *sources(folder), "-o", so.name, cwd=folder)
+            for c in sources(folder):  # each .c compiles on its own (issue 10 item 7)
+                gcc(*STRICT, "-O2", "-c", c, "-o", c.replace(".c", ".o"), cwd=folder)
             out[(method, real)] = Built(method, real, folder, ctypes.CDLL(str(so)))
     yield out
 
@@ -420,7 +426,7 @@ def test_lqr_table_for_random_machines(
     folder = tmp_path_factory.mktemp("lqr-random")
     grid = np.array([3.0, 7.0, 12.0, 20.0])
     export_c("lqr", p, folder, speeds=grid)
-    gcc(*STRICT, "-O2", "-shared", "-fPIC", "rwsteer.c", "-o", "lib.so", cwd=folder)
+    gcc(*STRICT, "-O2", "-shared", "-fPIC", *sources(folder), "-o", "lib.so", cwd=folder)
     b = Built("lqr", "double", folder, ctypes.CDLL(str(folder / "lib.so")))
     K_grid = lqr_design(p, grid)[0]
     for s in (1.0, 3.0, 5.5, 12.0, 19.0, 30.0):
@@ -537,20 +543,21 @@ def test_compiles_cleanly_with_extra_warnings(
 ) -> None:
     """Clean under the required flags (the session build) and many more."""
     folder = built[(method, real)].folder
-    gcc(*STRICT, *EXTRA_WARNINGS, "-O2", "-fsyntax-only", "rwsteer.c", cwd=folder)
-    gcc(
-        "-std=c99",
-        "-Wall",
-        "-Wextra",
-        "-pedantic",
-        "-Werror",
-        "-O0",
-        "-c",
-        "rwsteer.c",
-        "-o",
-        "o0.o",
-        cwd=folder,
-    )
+    for c in sources(folder):
+        gcc(*STRICT, *EXTRA_WARNINGS, "-O2", "-fsyntax-only", c, cwd=folder)
+        gcc(
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-pedantic",
+            "-Werror",
+            "-O0",
+            "-c",
+            c,
+            "-o",
+            "o0.o",
+            cwd=folder,
+        )
 
 
 def _nm(path: Path) -> list[tuple[str, str]]:
@@ -569,12 +576,14 @@ def test_object_has_no_mutable_data_no_heap_and_no_library_calls(
     built: dict[tuple[str, str], Built], method: str, real: str
 ) -> None:
     b = built[(method, real)]
-    symbols = _nm(b.folder / "rwsteer.o")
+    objects = [b.folder / c.replace(".c", ".o") for c in sources(b.folder)]
+    symbols = [sym for o in objects for sym in _nm(o)]
     # b/B bss, d/D data, C common, g/G/s/S small data: any of them is mutable storage
     assert not [s for s in symbols if s[0] in "bBdDCgGsS"], symbols
-    # no undefined symbol at all: no malloc/free, no libm, no libc
-    assert not [s for s in symbols if s[0] == "U"], symbols
+    # no undefined symbol but the export's own (NAME.c calls NAME_casadi.c): no
+    # malloc/free, no libm, no libc
     exported = [name for kind, name in symbols if kind == "T"]
+    assert not [s for s in symbols if s[0] == "U" and s[1] not in exported], symbols
     assert exported and all(name.startswith("rwsteer_") for name in exported)
     text = (b.folder / "rwsteer.c").read_text()
     if method == "emulation":
@@ -703,7 +712,7 @@ def test_driver_under_address_and_undefined_behaviour_sanitizers(
         "-fsanitize=address,undefined",
         "-fno-sanitize-recover=all",
         "driver.c",
-        "rwsteer.c",
+        *sources(folder),
         "-o",
         "driver",
         cwd=folder,
@@ -784,7 +793,7 @@ def test_custom_prefix_names_every_symbol_and_file(tmp_path: Path) -> None:
         "README.md",
         "CMakeLists.txt",
     ]
-    gcc(*STRICT, "-O2", "-shared", "-fPIC", "Hw_ctrl2.c", "-o", "lib.so", cwd=tmp_path)
+    gcc(*STRICT, "-O2", "-shared", "-fPIC", *sources(tmp_path), "-o", "lib.so", cwd=tmp_path)
     b = Built("emulation", "double", tmp_path, ctypes.CDLL(str(tmp_path / "lib.so")), "Hw_ctrl2")
     status, K = b.gains(10.0)
     K_ref, mag = closed_form_gain(REF, 10.0, back_emf_damping(REF), REF.C_F)
