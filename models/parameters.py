@@ -313,7 +313,8 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
     ------
     ParameterError
         Unknown built-in name, unreadable or malformed file, unknown, missing,
-        non-numeric or non-finite keys, or values outside their admissible range.
+        non-numeric or non-finite keys, a ``[sources]`` key that is not a parameter
+        symbol, or values outside their admissible range.
     """
     text, source = _read_vehicle_text(vehicle)
     try:
@@ -331,6 +332,16 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
             raise ParameterError(f"{source}: '{key}' must be a string, got {data[key]!r}")
     if "sources" in data and not isinstance(data["sources"], dict):
         raise ParameterError(f"{source}: [sources] must be a table")
+    symbols = Parameters.symbols()
+    stray = sorted(set(data.get("sources", {})) - set(symbols))
+    if stray:
+        raise ParameterError(
+            f"{source}: [sources] has unknown key(s) {', '.join(stray)}; allowed: the "
+            f"parameter symbols {', '.join(symbols)}"
+        )
+    for key, text in data.get("sources", {}).items():
+        if not isinstance(text, str):
+            raise ParameterError(f"{source}: [sources] {key} must be a string, got {text!r}")
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise ParameterError(f"{source}: missing [parameters] table")

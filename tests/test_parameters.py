@@ -315,6 +315,9 @@ def test_toml_missing_parameters_table(tmp_path: Path) -> None:
         ("name = 3\n", "'name' must be a string"),
         ("description = [1]\n", "'description' must be a string"),
         ('sources = "x"\n', "[sources] must be a table"),
+        # a misspelt symbol in [sources] is an error, not silently ignored (issue 10)
+        ('[sources]\nC_f = "tyre data"\n', "[sources] has unknown key(s) C_f"),
+        ("[sources]\nm = 3\n", "[sources] m must be a string"),
     ],
 )
 def test_toml_bad_metadata(tmp_path: Path, header: str, message: str) -> None:
