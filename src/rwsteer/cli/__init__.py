@@ -80,6 +80,10 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
+INTERRUPTED = 130
+"""Exit status of an interrupted command (Ctrl-C or SIGTERM), as shells report SIGINT."""
+
+
 def _sigterm_as_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -98,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt) if main_thread else None
     try:
-        return _main(argv)
+        status = _main(argv)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -108,6 +112,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             # exit status into "killed by a signal"
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if argv is None and status == INTERRUPTED:
+        # An interrupt that landed inside an extension module's own Python code while it
+        # was being imported leaves CPython's "unhandled KeyboardInterrupt" flag set even
+        # though it was handled here, and the interpreter would then end itself with
+        # SIGINT at exit. The command is over (nothing partial is left): flush and exit
+        # with the documented status instead.
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(INTERRUPTED)
+    return status
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -130,7 +146,7 @@ def _main(argv: Sequence[str] | None) -> int:
             print("rwsteer: interrupted; no partial output files were left", file=sys.stderr)
         finally:
             signal.signal(signal.SIGINT, previous)
-        return 130
+        return INTERRUPTED
     except OSError as exc:
         # OSError: the output folder (OutputExistsError, NotADirectoryError, permissions)
         from rwsteer.errors import OutputExistsError
