@@ -101,9 +101,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt) if main_thread else None
+    previous_hook = sys.unraisablehook
+
+    def unraisable(hook_args: Any) -> None:
+        # An interrupt that lands in a finaliser or weakref callback (matplotlib and
+        # numpy free memory while a figure is drawn) would be printed as "Exception
+        # ignored in ..." and then lost: deliver it again to the main flow instead.
+        if isinstance(hook_args.exc_value, KeyboardInterrupt) and main_thread:
+            signal.raise_signal(signal.SIGINT)
+            return
+        previous_hook(hook_args)
+
+    sys.unraisablehook = unraisable
     try:
         status = _main(argv)
     finally:
+        sys.unraisablehook = previous_hook
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         if argv is None and main_thread:
