@@ -25,8 +25,6 @@ from rwsteer._io import (
     STAGING_PREFIX,
     OutputExistsError,
     atomic_open,
-    cleanup_partials,
-    prepare_output_dir,
     render_figure,
     save_figure,
     staged_output_dir,
@@ -216,32 +214,36 @@ def test_render_figure_builds_once_and_renders_each_format_once() -> None:
 
 
 # ---------------------------------------------------------------------- folders
-def test_prepare_output_dir(tmp_path: Path) -> None:
-    out = prepare_output_dir(tmp_path / "a" / "b")
-    assert out == tmp_path / "a" / "b" and out.is_dir()
-    assert prepare_output_dir(out) == out  # existing empty folder: fine
+def test_check_output_dir(tmp_path: Path) -> None:
+    from rwsteer._io import check_output_dir
+
+    out = tmp_path / "a" / "b"
+    assert check_output_dir(out) == out and not out.exists()  # nothing is created
+    out.mkdir(parents=True)
+    assert check_output_dir(out) == out  # existing empty folder: fine
     (out / "r.csv").write_text("x", encoding="utf-8")
     with pytest.raises(OutputExistsError, match="not empty"):
-        prepare_output_dir(out)
+        check_output_dir(out)
     assert isinstance(OutputExistsError("x"), FileExistsError)
-    assert prepare_output_dir(out, force=True) == out
-    assert (out / "r.csv").read_text(encoding="utf-8") == "x"  # force writes into it
+    assert check_output_dir(out, force=True) == out
     (tmp_path / "file").write_text("x", encoding="utf-8")
     with pytest.raises(NotADirectoryError):
-        prepare_output_dir(tmp_path / "file", force=True)
+        check_output_dir(tmp_path / "file", force=True)
 
 
-def test_prepare_output_dir_ignores_leftover_partials(tmp_path: Path) -> None:
-    """A folder holding only temporary files of an interrupted write counts as empty."""
+def test_a_folder_of_leftover_temporaries_counts_as_empty(tmp_path: Path) -> None:
+    """Only temporary files of an interrupted write (or a killed run's staging folder):
+    the folder counts as empty."""
+    from rwsteer._io import check_output_dir
+
     out = tmp_path / "o"
     out.mkdir()
     (out / f".table.csv.x1{PARTIAL_SUFFIX}").write_text("half", encoding="utf-8")
-    assert prepare_output_dir(out) == out
-    assert list(out.iterdir()) == []
-    (out / f".a{PARTIAL_SUFFIX}").write_text("half", encoding="utf-8")
+    (out / f"{STAGING_PREFIX}999999-x").mkdir()
+    assert check_output_dir(out) == out
     (out / "keep.txt").write_text("x", encoding="utf-8")
-    cleanup_partials(out)
-    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    with pytest.raises(OutputExistsError):
+        check_output_dir(out)
 
 
 @pytest.mark.usefixtures("umask_022")

@@ -26,9 +26,7 @@ __all__ = [
     "OutputExistsError",
     "atomic_open",
     "check_output_dir",
-    "cleanup_partials",
     "figure_bytes",
-    "prepare_output_dir",
     "render_figure",
     "save_figure",
     "staged_output_dir",
@@ -39,34 +37,6 @@ __all__ = [
 ]
 
 PARTIAL_SUFFIX = ".partial"
-
-
-def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
-    """Create an output folder; refuse a non-empty existing one unless ``force``.
-
-    Raises
-    ------
-    OutputExistsError
-        ``path`` exists, is not empty and ``force`` is false.
-    NotADirectoryError
-        ``path`` exists and is a file.
-    """
-    out = Path(path)
-    if out.exists():
-        if not out.is_dir():
-            raise NotADirectoryError(f"output path {str(out)!r} exists and is not a folder")
-        cleanup_partials(out)
-        if any(out.iterdir()) and not force:
-            raise OutputExistsError(out)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def cleanup_partials(folder: str | Path) -> None:
-    """Remove leftover temporary files of interrupted writes in ``folder``."""
-    for p in Path(folder).glob(f".*{PARTIAL_SUFFIX}"):
-        with contextlib.suppress(OSError):
-            p.unlink()
 
 
 @contextlib.contextmanager
