@@ -1,10 +1,12 @@
 """Atomic output writing: nothing half-written is ever left in an output folder.
 
-Every file goes to a temporary name in the destination folder (hidden, suffix
+Every file goes to a temporary name beside its destination (hidden, suffix
 ``.partial``) and is moved into place with :func:`os.replace`, which is atomic on
-POSIX file systems. An interrupted run therefore leaves either the complete file
-or no file, plus at most hidden ``.partial`` files that :func:`cleanup_partials`
-removes (and that are removed on any exception raised while writing).
+POSIX file systems; the temporary file is removed on any exception raised while
+writing. The commands write their whole output through :func:`staged_output_dir`: the
+files are built in a hidden staging folder and moved into the output folder only when
+all of them are complete (:func:`check_output_dir` refuses a bad folder before any
+work).
 """
 
 from __future__ import annotations
