@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
@@ -25,7 +26,7 @@ COLORS: Final = {
 
 
 POLES_MARGINS: Final = Margins(left=0.75, right=1.05, bottom=0.55, top=0.65, wgap=0.8, hgap=0.85)
-METRICS_MARGINS: Final = Margins(left=0.85, right=0.2, bottom=0.5, top=0.45, wgap=0.95, hgap=0.65)
+METRICS_MARGINS: Final = Margins(left=0.85, right=0.2, bottom=0.5, top=0.5, wgap=0.95, hgap=0.65)
 STEPS_MARGINS: Final = Margins(left=0.8, right=0.15, bottom=0.5, top=0.9, wgap=0.8, hgap=0.55)
 SCHEDULE_MARGINS: Final = Margins(left=0.8, right=0.2, bottom=0.55, top=0.4)
 """Fixed layouts of the study figures [in] (see :class:`~rwsteer.studies.plotting.Margins`)."""
@@ -40,7 +41,9 @@ def plot_poles(result: SweepResult) -> Any:
     ncols = 3 if len(names) > 2 else len(names)
     nrows = int(np.ceil(len(names) / ncols))
     size = (5.0 * ncols, 4.2 * nrows)
-    fig, axes = figure(nrows, ncols, size=size, margins=POLES_MARGINS)
+    # a single panel is too narrow for the title on one line
+    m = POLES_MARGINS if ncols > 1 else replace(POLES_MARGINS, top=POLES_MARGINS.top + 0.25)
+    fig, axes = figure(nrows, ncols, size=size, margins=m)
     v = result.speeds
     sc = None
     for ax, name in zip(axes.ravel(), names, strict=False):
@@ -86,7 +89,6 @@ def plot_poles(result: SweepResult) -> Any:
     for ax in axes.ravel()[len(names) :]:
         ax.set_visible(False)
     if sc is not None:
-        m = POLES_MARGINS
         cax = fig.add_axes(
             (
                 1.0 - (m.right - 0.2) / size[0],
@@ -96,7 +98,8 @@ def plot_poles(result: SweepResult) -> Any:
             )
         )
         fig.colorbar(sc, cax=cax).set_label("speed v [m/s]")
-    fig.suptitle(f"Closed-loop poles against speed; region: {result.region.describe()}")
+    sep = "; " if ncols > 1 else "\n"
+    fig.suptitle(f"Closed-loop poles against speed{sep}region: {result.region.describe()}")
     return fig
 
 
