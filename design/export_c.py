@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import __version__
+from .. import __version__, _validate
 from .._io import check_output_dir, staged_output_dir, write_text
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import (
@@ -319,15 +319,9 @@ def _check_speeds(speeds: ArrayLike, real: str) -> FloatArray:
 def _check_damping(damping: object) -> float | None:
     if damping is None:
         return None
-    if isinstance(damping, bool) or not isinstance(damping, int | float):
-        raise ParameterError(f"damping = {damping!r} is not a real number [N m s/rad]")
-    d = float(damping)
-    if not (math.isfinite(d) and d >= 0.0):
-        raise ParameterError(
-            f"damping = {d!r} N m s/rad is not allowed; allowed: finite, >= 0 "
-            "(synthetic viscous friction at the hand wheel)"
-        )
-    return d
+    return _validate.nonnegative(
+        "damping", damping, "N m s/rad", meaning="synthetic viscous friction at the hand wheel"
+    )
 
 
 def _check_region(region: object) -> PoleRegion | None:

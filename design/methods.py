@@ -20,7 +20,6 @@ silently with defaults.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -29,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Final, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
 from ..models.linear import LinearSweep, linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import Convention, check_convention
@@ -548,10 +548,10 @@ def _resolve_options(
         damping = (
             back_emf_damping(params)
             if d is None
-            else _real("damping", d, "N m s/rad", positive=False)
+            else _validate.nonnegative("damping", d, "N m s/rad")
         )
     if "rho" in spec.options and given.get("rho") is not None:
-        rho = _real("rho", given["rho"], "1/V^2", positive=True)
+        rho = _validate.positive("rho", given["rho"], "1/V^2")
     if "back_emf_compensation" in spec.options:
         flag = given.get("back_emf_compensation")
         if flag is not None and not isinstance(flag, bool | np.bool_):
@@ -567,17 +567,6 @@ def _resolve_options(
         rho=rho,
         back_emf_compensation=bec,
     )
-
-
-def _real(name: str, value: object, unit: str, *, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ParameterError(f"{name} = {value!r} is not a real number [{unit}]")
-    x = float(value)
-    ok = math.isfinite(x) and (x > 0 if positive else x >= 0)
-    if not ok:
-        allowed = "finite, > 0" if positive else "finite, >= 0"
-        raise ParameterError(f"{name} = {x!r} {unit} is not allowed; allowed: {allowed}")
-    return x
 
 
 def design(

@@ -147,8 +147,8 @@ def test_an_option_the_method_does_not_use_is_refused(
     ("kw", "match"),
     [
         ({"damping": -1.0}, r"damping = -1\.0 N m s/rad is not allowed; allowed: finite, >= 0"),
-        ({"damping": math.nan}, r"damping = nan N m s/rad is not allowed"),
-        ({"damping": True}, r"damping = True is not a real number"),
+        ({"damping": math.nan}, r"damping = nan is not finite; allowed: finite, >= 0"),
+        ({"damping": True}, r"damping = True has type bool, not a real number"),
         ({"rho": 0.0}, r"rho = 0\.0 1/V\^2 is not allowed; allowed: finite, > 0"),
         ({"back_emf_compensation": 1}, r"back_emf_compensation = 1 is not allowed"),
     ],
