@@ -24,6 +24,8 @@ from .nonlinear import (
     tyre_force,
 )
 from .parameters import (
+    ACTUATOR_DEFAULTS,
+    ACTUATOR_SYMBOLS,
     BUILTIN_VEHICLES,
     DEFAULT_VEHICLE,
     GRAVITY,
@@ -56,6 +58,8 @@ from .symbolic import (
 )
 
 __all__ = [
+    "ACTUATOR_DEFAULTS",
+    "ACTUATOR_SYMBOLS",
     "BUILTIN_VEHICLES",
     "CONVENTIONS",
     "DEFAULT_VEHICLE",

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Final
 
 import numpy as np
@@ -24,6 +25,8 @@ from .. import _validate
 from ..errors import ParameterError
 
 __all__ = [
+    "ACTUATOR_DEFAULTS",
+    "ACTUATOR_SYMBOLS",
     "BUILTIN_VEHICLES",
     "DEFAULT_VEHICLE",
     "GRAVITY",
@@ -110,10 +113,13 @@ def _p(
 class Parameters:
     """Parameters of the machine, the mechanical column and the haptic unit (SI units).
 
-    All fields are keyword-only and required; use :meth:`reference` for the built-in
-    forage harvester and :meth:`replace` to change a few values. Construction raises
-    :class:`ParameterError` (a :class:`ValueError`) naming the offending parameter, its
-    value and the admissible range.
+    All fields are keyword-only. The machine's fields are required; the actuator fields
+    (:data:`ACTUATOR_SYMBOLS`: the rear steering servo and the haptic drive's current
+    limit) have documented defaults (:data:`ACTUATOR_DEFAULTS`) and are used only by the
+    linear system ``sbw-actuator`` and the nonlinear closed-loop simulation. Use
+    :meth:`reference` for the built-in forage harvester and :meth:`replace` to change a
+    few values. Construction raises :class:`ParameterError` (a :class:`ValueError`)
+    naming the offending parameter, its value and the admissible range.
     """
 
     # --- chassis (single-track model) ---
@@ -177,6 +183,27 @@ class Parameters:
         )
     )
     U_max: float = field(metadata=_p("V", "supply voltage, the admissible motor voltage magnitude"))
+    # --- actuators: rear-axle steering servo and the haptic drive's current limit ---
+    # Optional (documented defaults, the [actuator] table of a vehicle file); used by
+    # the linear system sbw-actuator and the nonlinear closed-loop simulation only.
+    omega_A: float = field(
+        default=10.0,
+        metadata=_p(
+            "rad/s",
+            "rear steering servo bandwidth: natural frequency of the second-order position loop",
+        ),
+    )
+    zeta_A: float = field(default=0.7, metadata=_p("1", "rear steering servo damping ratio"))
+    rate_A: float = field(
+        default=0.5, metadata=_p("rad/s", "rear steering servo rate limit (road-wheel angle)")
+    )
+    angle_A: float = field(
+        default=0.6,
+        metadata=_p(
+            "rad", "rear steering servo angle limit (road-wheel lock angle)", upper=0.5 * math.pi
+        ),
+    )
+    I_max: float = field(default=80.0, metadata=_p("A", "current limit of the haptic motor drive"))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -238,7 +265,8 @@ class Parameters:
         Parameters
         ----------
         values
-            ``{symbol: value}`` with every symbol of :meth:`symbols`.
+            ``{symbol: value}`` with every required symbol of :meth:`symbols`; the
+            actuator symbols (:data:`ACTUATOR_SYMBOLS`) may be left out (defaults).
         source
             Where the mapping came from, quoted in error messages.
         """
@@ -249,11 +277,11 @@ class Parameters:
                 f"{source}: unknown parameter(s) {', '.join(unknown)}; "
                 f"allowed: {', '.join(cls.symbols())}"
             )
-        missing = [n for n in cls.symbols() if n not in values]
+        missing = [n for n in cls.symbols() if n not in values and n not in ACTUATOR_SYMBOLS]
         if missing:
             raise ParameterError(f"{source}: missing parameter(s) {', '.join(missing)}")
         try:
-            return cls(**{k: values[k] for k in cls.symbols()})  # type: ignore[arg-type]
+            return cls(**{k: values[k] for k in cls.symbols() if k in values})  # type: ignore[arg-type]
         except ParameterError as exc:
             raise ParameterError(f"{source}: {exc}") from None
 
@@ -283,26 +311,43 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
 
 def _build_doc() -> str:
     lines = [Parameters.__doc__ or "", "", "    Attributes", "    ----------"]
-    for s in parameter_specs():
+    for f, s in zip(dataclasses.fields(Parameters), parameter_specs(), strict=True):
+        default = "" if f.default is dataclasses.MISSING else f", default {f.default:g}"
         lines.append(f"    {s.symbol} : float")
-        lines.append(f"        {s.description} [{s.unit}], {s.allowed()}.")
+        lines.append(f"        {s.description} [{s.unit}], {s.allowed()}{default}.")
     return "\n".join(lines) + "\n"
 
 
 Parameters.__doc__ = _build_doc()
 
+ACTUATOR_SYMBOLS: Final = ("omega_A", "zeta_A", "rate_A", "angle_A", "I_max")
+"""The optional parameters (the ``[actuator]`` table of a vehicle file), in field order:
+rear steering servo bandwidth ``omega_A`` [rad/s] (the natural frequency of its
+second-order position loop, not Hz), damping ratio ``zeta_A`` [1], rate limit ``rate_A``
+[rad/s] and angle limit ``angle_A`` [rad] of the road wheels, and the haptic drive's
+current limit ``I_max`` [A]."""
+
+ACTUATOR_DEFAULTS: Final[Mapping[str, float]] = MappingProxyType(
+    {f.name: float(f.default) for f in dataclasses.fields(Parameters) if f.name in ACTUATOR_SYMBOLS}
+)
+"""Default of each :data:`ACTUATOR_SYMBOLS` entry (engineering estimates for the
+built-in machine class; the basis of each is in ``docs/reference-vehicle.md``)."""
+
 BUILTIN_VEHICLES: Final = ("forage-harvester",)
 """Names of the vehicle files shipped with the package."""
 
-_TOP_LEVEL_KEYS: Final = frozenset({"name", "description", "parameters", "sources"})
+_TOP_LEVEL_KEYS: Final = frozenset({"name", "description", "parameters", "actuator", "sources"})
 
 
 def load_vehicle(vehicle: str | Path) -> Parameters:
     """Load a vehicle by built-in name or from a TOML file.
 
     The file has optional ``name`` and ``description`` strings, an optional
-    ``[sources]`` table (``symbol = "basis of the value"``) and a ``[parameters]``
-    table with every symbol of :meth:`Parameters.symbols` in SI units.
+    ``[sources]`` table (``symbol = "basis of the value"``), a ``[parameters]`` table
+    with every required symbol of :meth:`Parameters.symbols` in SI units and an optional
+    ``[actuator]`` table with any of :data:`ACTUATOR_SYMBOLS` (the others keep
+    :data:`ACTUATOR_DEFAULTS`). An actuator symbol may also stand in ``[parameters]``
+    (as ``rwsteer linearize --json`` lists it), but not in both tables.
 
     Parameters
     ----------
@@ -313,7 +358,8 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
     ------
     ParameterError
         Unknown built-in name, unreadable or malformed file, unknown, missing,
-        non-numeric or non-finite keys, a ``[sources]`` key that is not a parameter
+        non-numeric or non-finite keys, an ``[actuator]`` key that is not an actuator
+        symbol or one given in both tables, a ``[sources]`` key that is not a parameter
         symbol, or values outside their admissible range.
     """
     text, source = _read_vehicle_text(vehicle)
@@ -345,7 +391,22 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise ParameterError(f"{source}: missing [parameters] table")
-    return Parameters.from_mapping(table, source=source)
+    actuator = data.get("actuator", {})
+    if not isinstance(actuator, dict):
+        raise ParameterError(f"{source}: [actuator] must be a table")
+    stray = sorted(set(actuator) - set(ACTUATOR_SYMBOLS))
+    if stray:
+        raise ParameterError(
+            f"{source}: [actuator] has unknown key(s) {', '.join(stray)}; allowed: "
+            f"{', '.join(ACTUATOR_SYMBOLS)}"
+        )
+    twice = [k for k in ACTUATOR_SYMBOLS if k in actuator and k in table]
+    if twice:
+        raise ParameterError(
+            f"{source}: {', '.join(twice)} given in both [parameters] and [actuator]; "
+            "allowed: one of the two"
+        )
+    return Parameters.from_mapping({**table, **actuator}, source=source)
 
 
 def vehicle_sources(vehicle: str | Path) -> dict[str, str]:

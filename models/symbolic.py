@@ -47,7 +47,14 @@ __all__ = [
 ]
 
 SystemName = Literal[
-    "bicycle", "fws-column", "rws-column", "motor", "motor-reduced", "sbw", "sbw-full"
+    "bicycle",
+    "fws-column",
+    "rws-column",
+    "motor",
+    "motor-reduced",
+    "sbw",
+    "sbw-full",
+    "sbw-actuator",
 ]
 """Names of the linear systems (the ``--system`` choices of ``rwsteer linearize``)."""
 
@@ -68,6 +75,7 @@ STATE_UNITS: Final[dict[str, str]] = {
     "i": "A",
     "delta_F": "rad",
     "delta_R": "rad",
+    "delta_R_dot": "rad/s",
     "tau_D": "N m",
     "u": "V",
     "a_y": "m/s^2",
@@ -220,6 +228,17 @@ def _quasi_static_current(P: dict[str, ca.SX], phi_dot: ca.SX, voltage: ca.SX) -
     return (voltage - P["K_B"] * phi_dot) / P["R"]
 
 
+def _position_servo(P: dict[str, ca.SX], angle: ca.SX, rate: ca.SX, command: ca.SX) -> ca.SX:
+    """Second-order position servo ``δ̈ = ω_A² (δ_c − δ) − 2 ζ_A ω_A δ̇``; returns ``δ̈``.
+
+    Unit static gain, natural frequency ``omega_A`` [rad/s] and damping ratio
+    ``zeta_A``: the linear part of the rear steering actuator (its rate and angle
+    limits belong to the nonlinear simulation, :mod:`rwsteer.models.closed_loop`).
+    """
+    w = P["omega_A"]
+    return w * w * (command - angle) - 2.0 * P["zeta_A"] * w * rate
+
+
 # ---------------------------------------------------------------- systems
 @cache
 def symbolic_system(name: str, convention: str = "iso") -> SymbolicSystem:
@@ -243,6 +262,13 @@ def symbolic_system(name: str, convention: str = "iso") -> SymbolicSystem:
             rear-steered steer-by-wire plant, ``δ_R = ∓φ/(i_H i_S)`` through an ideal
             actuator, states ``[beta, r, phi_dot, phi]`` (+ ``i`` for ``sbw-full``),
             inputs ``[u, tau_D]``.
+        ``sbw-actuator``
+            ``sbw`` with a second-order rear position servo between the command
+            ``δ_c = ∓φ/(i_H i_S)`` and the road wheels,
+            ``δ̈_R = ω_A² (δ_c − δ_R) − 2 ζ_A ω_A δ̇_R`` (bandwidth ``omega_A`` [rad/s],
+            damping ratio ``zeta_A``; its rate and angle limits act only in the nonlinear
+            simulation); states ``[beta, r, phi_dot, phi, delta_R, delta_R_dot]``
+            (the servo's appended), inputs ``[u, tau_D]``.
     convention
         Rear-steering sign convention (see the module docstring).
     """
@@ -311,6 +337,30 @@ def symbolic_system(name: str, convention: str = "iso") -> SymbolicSystem:
             states = ("phi_dot", "phi")
             outputs = (*states, "i")
         inputs = ("u", "tau_D")
+
+    elif name == "sbw-actuator":
+        beta, r = ca.SX.sym("beta"), ca.SX.sym("r")
+        phi_dot, phi = ca.SX.sym("phi_dot"), ca.SX.sym("phi")
+        dR, dR_dot = ca.SX.sym("delta_R"), ca.SX.sym("delta_R_dot")
+        volt, tau_D = ca.SX.sym("u"), ca.SX.sym("tau_D")
+        command = s_R * phi / (P["i_H"] * P["i_S"])
+        F_F, F_R = _axle_forces(P, beta, r, v, zero, dR)
+        beta_dot, r_dot, a_y = _chassis(P, r, v, F_F, F_R)
+        cur = _quasi_static_current(P, phi_dot, volt)
+        x = ca.vertcat(beta, r, phi_dot, phi, dR, dR_dot)
+        f = ca.vertcat(
+            beta_dot,
+            r_dot,
+            _motor_shaft(P, phi_dot, cur, tau_D),
+            phi_dot,
+            dR_dot,
+            _position_servo(P, dR, dR_dot, command),
+        )
+        u = ca.vertcat(volt, tau_D)
+        h = ca.vertcat(beta, r, phi_dot, phi, a_y, cur, dR)
+        states = ("beta", "r", "phi_dot", "phi", "delta_R", "delta_R_dot")
+        inputs = ("u", "tau_D")
+        outputs = ("beta", "r", "phi_dot", "phi", "a_y", "i", "delta_R")
 
     else:  # sbw, sbw-full
         beta, r = ca.SX.sym("beta"), ca.SX.sym("r")

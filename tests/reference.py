@@ -13,7 +13,8 @@ Building blocks (``l = a + b``, ``s`` the rear-steer sign: ``−1`` for ``"iso"`
 * haptic unit, hand wheel on the motor shaft through the belt (``φ = i_H θ``):
   ``J φ̈ = K_M i − K φ̇ + τ_D / i_H`` with ``J = J_H + J_S/i_H²``, ``K = K_F + d_S/i_H²``;
 * windings ``L di/dt = u − R i − K_B φ̇`` (``L → 0``: ``i = (u − K_B φ̇)/R``);
-* steer-by-wire: ideal rear actuator ``δ_R = s φ / (i_H i_S)``, no road feedback.
+* steer-by-wire: ideal rear actuator ``δ_R = s φ / (i_H i_S)``, no road feedback; with
+  the servo (``sbw-actuator``) ``δ̈_R = ω_A² (s φ/(i_H i_S) − δ_R) − 2 ζ_A ω_A δ̇_R``.
 
 Differences from the matrices printed by Kis & Jánosi (2011), all expected (errata):
 the bicycle's second row is divided by ``I_z`` (printed ``l``); the input vector is
@@ -60,6 +61,11 @@ NAMES: Final[dict[str, tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]]
         ("beta", "r", "phi_dot", "phi", "i"),
         ("u", "tau_D"),
         ("beta", "r", "phi_dot", "phi", "i", "a_y"),
+    ),
+    "sbw-actuator": (
+        ("beta", "r", "phi_dot", "phi", "delta_R", "delta_R_dot"),
+        ("u", "tau_D"),
+        ("beta", "r", "phi_dot", "phi", "a_y", "i", "delta_R"),
     ),
 }
 """(states, inputs, outputs) of every system, in vector order."""
@@ -210,6 +216,36 @@ def _sbw_full(p: Parameters, v: float, s: float) -> tuple[Matrix, Matrix, Matrix
     return A, B, C, D
 
 
+def _sbw_actuator(p: Parameters, v: float, s: float) -> tuple[Matrix, Matrix, Matrix, Matrix]:
+    # The road wheels follow δ_c = s φ/(i_H i_S) through δ̈_R = ω² (δ_c − δ_R) − 2 ζ ω δ̇_R;
+    # the chassis sees δ_R (a state), the motor shaft is that of sbw.
+    m, Iz, b, CR = p.m, p.I_z, p.b, p.C_R
+    J, K = _shaft(p)
+    R, KM, KB, iH, iS = p.R, p.K_M, p.K_B, p.i_H, p.i_S
+    w, z = p.omega_A, p.zeta_A
+    beta_row, r_row, ay_row = _chassis_rows(p, v)
+    A = np.array(
+        [
+            [*beta_row, 0.0, 0.0, CR / (m * v), 0.0],
+            [*r_row, 0.0, 0.0, -b * CR / Iz, 0.0],
+            [0.0, 0.0, -(KM * KB / R + K) / J, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, 0.0, s * w * w / (iH * iS), -w * w, -2.0 * z * w],
+        ]
+    )
+    B = np.zeros((6, 2))
+    B[2] = [KM / (R * J), 1.0 / (iH * J)]
+    C = np.zeros((7, 6))
+    C[:4, :4] = np.eye(4)
+    C[4] = [*ay_row, 0.0, 0.0, CR / m, 0.0]
+    C[5, 2] = -KB / R
+    C[6, 4] = 1.0
+    D = np.zeros((7, 2))
+    D[5, 0] = 1.0 / R
+    return A, B, C, D
+
+
 def reference_matrices(
     system: str, v: float, p: Parameters, convention: str = "iso"
 ) -> tuple[Matrix, Matrix, Matrix, Matrix]:
@@ -232,4 +268,6 @@ def reference_matrices(
         return _sbw(p, v, s)
     if system == "sbw-full":
         return _sbw_full(p, v, s)
+    if system == "sbw-actuator":
+        return _sbw_actuator(p, v, s)
     raise ValueError(f"no reference for system {system!r}")

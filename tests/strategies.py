@@ -61,6 +61,11 @@ def physical_parameters(draw: st.DrawFn) -> Parameters:
         i_H=draw(_band(2.0, 20.0)),
         i_M=draw(_band(10.0, 2_000.0)),
         U_max=draw(_band(12.0, 48.0)),  # V
+        omega_A=draw(_band(2.0, 60.0)),  # rad/s: slow hydraulic to fast electric servos
+        zeta_A=draw(_band(0.3, 1.5)),
+        rate_A=draw(_band(0.1, 2.0)),  # rad/s
+        angle_A=draw(_band(0.2, 1.0)),  # rad
+        I_max=draw(_band(20.0, 200.0)),  # A
     )
 
 

@@ -173,7 +173,9 @@ def test_table_values_and_sources_are_those_of_the_toml_file() -> None:
         symbol = _code_symbol(row[0])
         # The script prints the shortest text that round-trips, so the comparison is exact
         # (tolerance 0): any rounding in the docs would be a drift.
-        assert float(row[1]) == float(data["parameters"][symbol]), symbol
+        # the actuator values stand in the optional [actuator] table of the file
+        table = data["actuator"] if symbol in data.get("actuator", {}) else data["parameters"]
+        assert float(row[1]) == float(table[symbol]), symbol
         assert row[5] == " ".join(str(data["sources"][symbol]).split()), symbol
 
 

@@ -12,6 +12,8 @@ import pytest
 from hypothesis import given
 
 from rwsteer.models import (
+    ACTUATOR_DEFAULTS,
+    ACTUATOR_SYMBOLS,
     BUILTIN_VEHICLES,
     DEFAULT_VEHICLE,
     ParameterError,
@@ -28,9 +30,11 @@ from .strategies import physical_parameters
 # Admissible ranges written out by hand from the physics (not read from the code):
 # strictly positive unless stated; the viscous frictions may vanish; the magic-formula
 # shape factor lies in (0, 2) and the curvature factor is at most 1 (any sign).
+# The actuator's angle limit lies in (0, pi/2): a road wheel turned sideways is no lock.
 POSITIVE = (
     "m", "I_z", "a", "b", "C_F", "C_R", "t", "mu", "i_S", "i_ST", "J_S",
     "R", "L", "K_M", "K_B", "J_H", "i_H", "i_M", "U_max",
+    "omega_A", "zeta_A", "rate_A", "I_max",
 )  # fmt: skip
 NON_NEGATIVE = ("d_S", "K_F")
 ALLOWED_TEXT = {
@@ -38,8 +42,11 @@ ALLOWED_TEXT = {
     **dict.fromkeys(NON_NEGATIVE, ">= 0"),
     "C_mf": "in (0, 2)",
     "E_mf": "in (-inf, 1]",
+    "angle_A": "in (0, 1.5708)",
 }
-ALL_SYMBOLS = (*POSITIVE, *NON_NEGATIVE, "C_mf", "E_mf")
+ALL_SYMBOLS = (*POSITIVE, *NON_NEGATIVE, "C_mf", "E_mf", "angle_A")
+# Written out by hand from the docs (reference-vehicle.md), not read from the code.
+ACTUATOR = {"omega_A": 10.0, "zeta_A": 0.7, "rate_A": 0.5, "angle_A": 0.6, "I_max": 80.0}
 
 
 def _ref() -> Parameters:
@@ -254,7 +261,9 @@ def test_toml_unknown_top_level_key(tmp_path: Path) -> None:
     path = _write(tmp_path, _toml(_good_table(), header='colour = "green"\n'))
     with pytest.raises(ParameterError) as exc:
         load_vehicle(path)
-    _assert_names(exc, str(path), "unknown top-level key(s) colour", "allowed: description")
+    _assert_names(
+        exc, str(path), "unknown top-level key(s) colour", "allowed: actuator, description"
+    )
 
 
 def test_toml_unknown_parameter_key(tmp_path: Path) -> None:
@@ -325,6 +334,76 @@ def test_toml_bad_metadata(tmp_path: Path, header: str, message: str) -> None:
     with pytest.raises(ParameterError) as exc:
         load_vehicle(path)
     _assert_names(exc, message)
+
+
+# ----------------------------------------------------------------- the [actuator] table
+def _required_table() -> dict[str, str]:
+    return {k: v for k, v in _good_table().items() if k not in ACTUATOR}
+
+
+def test_actuator_defaults_are_the_documented_ones() -> None:
+    # A vehicle file without [actuator] gets the documented defaults (exact decimals).
+    assert dict(ACTUATOR_DEFAULTS) == ACTUATOR
+    assert tuple(ACTUATOR) == ACTUATOR_SYMBOLS
+    p = Parameters.from_mapping(_ref().as_dict())
+    without = {k: v for k, v in _ref().as_dict().items() if k not in ACTUATOR}
+    assert Parameters.from_mapping(without) == p  # the reference uses the defaults
+    for key, value in ACTUATOR.items():
+        assert getattr(p, key) == value, key
+
+
+def test_vehicle_without_actuator_table_loads(tmp_path: Path) -> None:
+    path = _write(tmp_path, _toml(_required_table()))
+    p = load_vehicle(path)
+    assert p == _ref()
+    assert {k: getattr(p, k) for k in ACTUATOR} == ACTUATOR
+
+
+def test_actuator_table_sets_values(tmp_path: Path) -> None:
+    text = _toml(_required_table()) + "\n[actuator]\nomega_A = 25.0\nI_max = 60\n"
+    p = load_vehicle(_write(tmp_path, text))
+    assert (p.omega_A, p.I_max) == (25.0, 60.0)
+    assert (p.zeta_A, p.rate_A, p.angle_A) == (0.7, 0.5, 0.6)  # the others keep defaults
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("[actuator]\nomega = 3.0\n", "[actuator] has unknown key(s) omega; allowed: omega_A"),
+        ("[actuator]\nm = 3.0\n", "[actuator] has unknown key(s) m"),
+        ("actuator = 3\n", "[actuator] must be a table"),
+        ("[actuator]\nomega_A = 0.0\n", "parameter omega_A = 0.0"),
+        ("[actuator]\nangle_A = 1.6\n", "parameter angle_A = 1.6"),
+        ('[actuator]\nrate_A = "fast"\n', "parameter rate_A"),
+    ],
+)
+def test_actuator_table_is_validated(tmp_path: Path, extra: str, message: str) -> None:
+    base = _toml(_required_table())
+    # a table goes after [parameters], a top-level key before it
+    text = base + "\n" + extra if extra.startswith("[") else extra + base
+    with pytest.raises(ParameterError) as exc:
+        load_vehicle(_write(tmp_path, text))
+    _assert_names(exc, message)
+
+
+def test_actuator_symbol_in_both_tables_is_refused(tmp_path: Path) -> None:
+    table = {**_required_table(), "zeta_A": "0.9"}
+    text = _toml(table) + "\n[actuator]\nzeta_A = 0.8\n"
+    with pytest.raises(ParameterError) as exc:
+        load_vehicle(_write(tmp_path, text))
+    _assert_names(exc, "zeta_A given in both [parameters] and [actuator]")
+    # in [parameters] alone (as `linearize --json` lists it) it is accepted
+    assert load_vehicle(_write(tmp_path, _toml(table), name="b.toml")).zeta_A == 0.9
+
+
+def test_builtin_vehicle_has_the_actuator_table_with_sources() -> None:
+    import tomllib
+    from importlib import resources
+
+    res = resources.files("rwsteer.models").joinpath("vehicles", f"{DEFAULT_VEHICLE}.toml")
+    data = tomllib.loads(res.read_text(encoding="utf-8"))
+    assert data["actuator"] == ACTUATOR
+    assert set(ACTUATOR) <= set(data["sources"])
 
 
 def test_nonexistent_file(tmp_path: Path) -> None:
