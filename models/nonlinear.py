@@ -65,10 +65,14 @@ __all__ = [
     "NAME",
     "OUTPUTS",
     "STATES",
+    "TYRES",
     "Axle",
+    "ChassisTerms",
     "SteadyState",
     "SteadyStateError",
+    "Tyre",
     "axle_loads",
+    "check_tyre",
     "dynamics_function",
     "friction_limit",
     "linear_steady_state",
@@ -76,6 +80,7 @@ __all__ = [
     "linearize_nonlinear",
     "magic_formula",
     "nonlinear_bicycle_linearization",
+    "nonlinear_chassis",
     "nonlinear_system",
     "steady_state",
     "steady_state_for_lateral_acceleration",
@@ -189,19 +194,7 @@ def nonlinear_system() -> SymbolicSystem:
     v = ca.SX.sym("v")
     beta, r = ca.SX.sym("beta"), ca.SX.sym("r")
     dF, dR = ca.SX.sym("delta_F"), ca.SX.sym("delta_R")
-    wheelbase = P["a"] + P["b"]
-    FzF = P["m"] * GRAVITY * P["b"] / wheelbase
-    FzR = P["m"] * GRAVITY * P["a"] / wheelbase
-    tan_beta = ca.tan(beta)
-    alpha_F = dF - ca.atan(tan_beta + P["a"] * r / v)
-    alpha_R = dR - ca.atan(tan_beta - P["b"] * r / v)
-    F_F = _magic_formula_sx(alpha_F, P["C_F"], FzF, P["mu"], P["C_mf"], P["E_mf"])
-    F_R = _magic_formula_sx(alpha_R, P["C_R"], FzR, P["mu"], P["C_mf"], P["E_mf"])
-    Fy_F = F_F * ca.cos(dF)
-    Fy_R = F_R * ca.cos(dR)
-    a_y = (Fy_F + Fy_R) / P["m"]
-    beta_dot = ca.cos(beta) ** 2 * (a_y / v - r)
-    r_dot = (P["a"] * Fy_F - P["b"] * Fy_R) / P["I_z"]
+    ch = nonlinear_chassis(P, beta, r, v, dF, dR, tyre="magic")
     x, u = ca.vertcat(beta, r), ca.vertcat(dF, dR)
     return SymbolicSystem(
         name=NAME,
@@ -213,9 +206,91 @@ def nonlinear_system() -> SymbolicSystem:
         u=u,
         v=v,
         p=p,
-        f=ca.vertcat(beta_dot, r_dot),
-        h=ca.vertcat(beta, r, a_y, alpha_F, alpha_R),
+        f=ca.vertcat(ch.beta_dot, ch.r_dot),
+        h=ca.vertcat(beta, r, ch.a_y, ch.alpha_F, ch.alpha_R),
     )
+
+
+Tyre = Literal["magic", "linear"]
+"""Lateral tyre law of the nonlinear chassis: the magic formula, or ``F = C α``."""
+
+TYRES: Final[tuple[Tyre, ...]] = ("magic", "linear")
+
+
+@dataclass(frozen=True)
+class ChassisTerms:
+    """Symbolic terms of the nonlinear single-track chassis (see the module docstring).
+
+    Attributes
+    ----------
+    beta_dot, r_dot : casadi.SX
+        ``β̇`` [rad/s] and ``ṙ`` [rad/s²].
+    a_y : casadi.SX
+        Lateral acceleration along the body y axis [m/s²].
+    alpha_F, alpha_R : casadi.SX
+        Finite slip angles [rad].
+    F_F, F_R : casadi.SX
+        Axle forces perpendicular to the wheel planes [N].
+    """
+
+    beta_dot: ca.SX
+    r_dot: ca.SX
+    a_y: ca.SX
+    alpha_F: ca.SX
+    alpha_R: ca.SX
+    F_F: ca.SX
+    F_R: ca.SX
+
+
+def nonlinear_chassis(
+    P: dict[str, ca.SX],
+    beta: ca.SX,
+    r: ca.SX,
+    v: ca.SX,
+    delta_F: ca.SX,
+    delta_R: ca.SX,
+    *,
+    tyre: str = "magic",
+) -> ChassisTerms:
+    """The nonlinear chassis as a building block (finite angles, chosen tyre law).
+
+    Parameters
+    ----------
+    P
+        Parameter symbols by name (:func:`rwsteer.models.symbolic.parameter_symbols`).
+    beta, r, v, delta_F, delta_R
+        Sideslip [rad], yaw rate [rad/s], speed [m/s], steering angles [rad] (symbols
+        or expressions).
+    tyre
+        ``"magic"`` (the magic formula, saturating) or ``"linear"`` (``F = C α`` with
+        the finite slip angles: the geometry stays nonlinear).
+    """
+    law = check_tyre(tyre)
+    wheelbase = P["a"] + P["b"]
+    tan_beta = ca.tan(beta)
+    alpha_F = delta_F - ca.atan(tan_beta + P["a"] * r / v)
+    alpha_R = delta_R - ca.atan(tan_beta - P["b"] * r / v)
+    if law == "magic":
+        FzF = P["m"] * GRAVITY * P["b"] / wheelbase
+        FzR = P["m"] * GRAVITY * P["a"] / wheelbase
+        F_F = _magic_formula_sx(alpha_F, P["C_F"], FzF, P["mu"], P["C_mf"], P["E_mf"])
+        F_R = _magic_formula_sx(alpha_R, P["C_R"], FzR, P["mu"], P["C_mf"], P["E_mf"])
+    else:
+        F_F, F_R = P["C_F"] * alpha_F, P["C_R"] * alpha_R
+    Fy_F = F_F * ca.cos(delta_F)
+    Fy_R = F_R * ca.cos(delta_R)
+    a_y = (Fy_F + Fy_R) / P["m"]
+    beta_dot = ca.cos(beta) ** 2 * (a_y / v - r)
+    r_dot = (P["a"] * Fy_F - P["b"] * Fy_R) / P["I_z"]
+    return ChassisTerms(beta_dot, r_dot, a_y, alpha_F, alpha_R, F_F, F_R)
+
+
+def check_tyre(tyre: object) -> Tyre:
+    """Return ``tyre`` if it is ``"magic"`` or ``"linear"`` (exact match), else raise."""
+    for name in TYRES:
+        if isinstance(tyre, str) and tyre == name:
+            return name
+    raise ParameterError(f"tyre = {tyre!r} is unknown; allowed: {', '.join(TYRES)}")
 
 
 @cache

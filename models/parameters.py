@@ -328,7 +328,11 @@ second-order position loop, not Hz), damping ratio ``zeta_A`` [1], rate limit ``
 current limit ``I_max`` [A]."""
 
 ACTUATOR_DEFAULTS: Final[Mapping[str, float]] = MappingProxyType(
-    {f.name: float(f.default) for f in dataclasses.fields(Parameters) if f.name in ACTUATOR_SYMBOLS}
+    {
+        f.name: float(f.default)
+        for f in dataclasses.fields(Parameters)
+        if f.name in ACTUATOR_SYMBOLS and isinstance(f.default, float)
+    }
 )
 """Default of each :data:`ACTUATOR_SYMBOLS` entry (engineering estimates for the
 built-in machine class; the basis of each is in ``docs/reference-vehicle.md``)."""

@@ -83,6 +83,16 @@ METRICS: Final = (
     Metric(
         "robustness", "%", "largest ± cornering-stiffness mismatch keeping the poles in the region"
     ),
+    Metric(
+        "actuator_bandwidth_stable",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the loop stable",
+    ),
+    Metric(
+        "actuator_bandwidth_region",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the poles in the region",
+    ),
 )
 """Columns of the study table, in order."""
 

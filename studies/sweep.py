@@ -85,6 +85,13 @@ STEP_CHUNK: Final = 256
 ROBUSTNESS_ITERATIONS: Final = 12
 """Bisection steps of the robustness search (resolution ``max / 2¹²``)."""
 
+BANDWIDTH_GRID: Final = np.logspace(-1.0, 3.0, 5)
+"""Rear-servo bandwidths [rad/s] checked first: 0.1 to 1000 rad/s, one per decade."""
+
+BANDWIDTH_ITERATIONS: Final = 7
+"""Bisection steps (in log ω) between the last failing and the next grid bandwidth: the
+reported bandwidth is tolerated and at most ``10^(1/2⁷)`` (1.8 %) above the boundary."""
+
 HUNDRED_DEG: Final = math.radians(100.0)
 
 
@@ -560,6 +567,91 @@ def _box_inside(
     return inside
 
 
+def _actuator_directions(
+    params: Parameters, speeds: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``sbw-actuator`` as ``A(ω) = A₀ + ω A₁ + ω² A₂`` and its voltage column.
+
+    The servo row is ``ω² (δ_c − δ_R) − 2 ζ ω δ̇_R``: ``A`` is a polynomial of degree 2 in
+    ``ω_A``, so three evaluations (ω = 1, 2, 3 rad/s) give its coefficients exactly
+    (up to rounding).
+    """
+    A1, A2, A3 = (
+        linearize_sweep("sbw-actuator", speeds, params.replace(omega_A=w)).A
+        for w in (1.0, 2.0, 3.0)
+    )
+    quad = 0.5 * (A3 - 2.0 * A2 + A1)
+    lin = A2 - A1 - 3.0 * quad
+    const = A1 - lin - quad
+    sweep = linearize_sweep("sbw-actuator", speeds[:1], params)
+    Bu = np.broadcast_to(sweep.B[0, :, sweep.inputs.index("u")], (speeds.size, const.shape[1]))
+    return const, lin, quad, np.array(Bu)
+
+
+def _bandwidth_margins(
+    mats: tuple[FloatArray, FloatArray, FloatArray],
+    omega: FloatArray,
+    region: PoleRegion,
+) -> tuple[FloatArray, FloatArray]:
+    """Stability and region margins [1/s] of ``A₀ + ω A₁ + ω² A₂``, one ω per row.
+
+    The stability margin is ``−max Re s`` and the region margin the smallest signed
+    distance of a pole to the region's boundary (:meth:`PoleRegion.distances`, also
+    bounded by the stability margin): each is positive exactly when the loop is stable /
+    in the region, and continuous in ``ω``.
+    """
+    A0, A1, A2 = mats
+    w = omega[:, None, None]
+    ev = np.linalg.eigvals(A0 + w * A1 + w * w * A2)
+    stable = -ev.real.max(axis=1)
+    inside = np.minimum(region.distances(ev).min(axis=1), stable)
+    return stable, inside
+
+
+def _actuator_bandwidths(
+    params: Parameters,
+    speeds: FloatArray,
+    K: FloatArray,
+    region: PoleRegion,
+    directions: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """Slowest rear-servo bandwidth [rad/s] each closed loop tolerates: stable, in region.
+
+    Per speed, the margins (:func:`_bandwidth_margins`) are evaluated at the bandwidths
+    of :data:`BANDWIDTH_GRID`; between the last failing and the next (tolerated) grid
+    bandwidth the boundary is found by bisection in ``log ω``
+    (:data:`BANDWIDTH_ITERATIONS` steps, the tolerated end reported). The answer is the
+    grid's lower end when every grid bandwidth is tolerated and NaN when its upper end
+    (1000 rad/s) is not. The gain does not see the servo: ``u = −[K, 0, 0] x``.
+    """
+    const, lin, quad, Bu = directions
+    Kp = np.concatenate([K, np.zeros((K.shape[0], 2))], axis=1)
+    A0 = const - Bu[:, :, None] * Kp[:, None, :]
+    N, G = speeds.size, BANDWIDTH_GRID.size
+    rep = (np.repeat(A0, G, axis=0), np.repeat(lin, G, axis=0), np.repeat(quad, G, axis=0))
+    margins = _bandwidth_margins(rep, np.tile(BANDWIDTH_GRID, N), region)
+    out: list[FloatArray] = []
+    for criterion in (0, 1):
+        m = margins[criterion].reshape(N, G)
+        ok = m > 0.0
+        result = np.full(N, np.nan)
+        none_fail = ok.all(axis=1)
+        result[none_fail] = BANDWIDTH_GRID[0]
+        todo = np.flatnonzero(ok[:, -1] & ~none_fail)
+        if todo.size:
+            last = G - 1 - np.argmax(~ok[todo][:, ::-1], axis=1)  # last failing grid point
+            lo, hi = np.log(BANDWIDTH_GRID[last]), np.log(BANDWIDTH_GRID[last + 1])
+            mats = (A0[todo], lin[todo], quad[todo])
+            for _ in range(BANDWIDTH_ITERATIONS):
+                mid = 0.5 * (lo + hi)
+                good = _bandwidth_margins(mats, np.exp(mid), region)[criterion] > 0.0
+                hi = np.where(good, mid, hi)
+                lo = np.where(good, lo, mid)
+            result[todo] = np.exp(hi)
+        out.append(result)
+    return out[0], out[1]
+
+
 # ---------------------------------------------------------------------- the study
 def _real(name: str, value: object, unit: str) -> float:
     """``value`` as float; booleans, strings and other types are refused by name."""
@@ -650,6 +742,7 @@ def speed_sweep(
 
     run = ("fws-column", *[d for d in chosen if d != "fws-column"])
     sbw = linearize_sweep("sbw", v, P) if any(d in STEER_BY_WIRE for d in run) else None
+    servo = _actuator_directions(P, v) if sbw is not None else None
     schedules: dict[str, DampingSchedule] = {}
     results: dict[str, DesignSweep] = {}
     for k, name in enumerate(run):
@@ -683,6 +776,12 @@ def speed_sweep(
         metrics["robustness"] = _robustness(
             A_cl, dF, dR, region, rmax, metrics["in_region"].astype(bool)
         )
+        if K is not None and servo is not None:
+            bw_stable, bw_region = _actuator_bandwidths(P, v, K, region, servo)
+        else:
+            bw_stable = bw_region = np.full(v.size, np.nan)
+        metrics["actuator_bandwidth_stable"] = bw_stable
+        metrics["actuator_bandwidth_region"] = bw_region
         results[name] = DesignSweep(
             name=name,
             states=sweep.states,

@@ -10,6 +10,7 @@ Hierarchy::
     ValueError
     └── ParameterError
         ├── RiccatiError
+        ├── SimulationError
         └── SteadyStateError
     FileExistsError
     └── OutputExistsError
@@ -26,6 +27,7 @@ __all__ = [
     "OutputExistsError",
     "ParameterError",
     "RiccatiError",
+    "SimulationError",
     "SteadyStateError",
 ]
 
@@ -49,6 +51,19 @@ class RiccatiError(ParameterError):
     unobservable mode on the imaginary axis, the computed solution fails the residual
     check or the closed loop is not stable. A :class:`ParameterError` (and so a
     :class:`ValueError`), so the command line reports it as one line.
+    """
+
+
+class SimulationError(ParameterError):
+    """A nonlinear closed-loop simulation could not be completed.
+
+    Raised by :mod:`rwsteer.models.closed_loop` and the manoeuvres of
+    :mod:`rwsteer.studies.maneuvers` when the integrator (CVODES) fails, the machine
+    leaves the range of its model (a sideslip or slip angle towards 90°: the closed loop
+    diverged, e.g. with a design the machine's actuator cannot follow) or a manoeuvre's
+    target cannot be reached (a weave amplitude beyond the tyres' grip). A
+    :class:`ParameterError` (hence a :class:`ValueError`), so the command line reports
+    it as one line.
     """
 
 

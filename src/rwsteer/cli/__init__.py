@@ -1,7 +1,7 @@
 """Command-line interface: ``rwsteer <command> ...``.
 
 One module per subcommand (:mod:`.linearize`, :mod:`.design`, :mod:`.certify`,
-:mod:`.export`, :mod:`.study`, :mod:`.reproduce`), each with ``NAME``, ``HELP``,
+:mod:`.export`, :mod:`.study`, :mod:`.maneuver`, :mod:`.reproduce`), each with ``NAME``, ``HELP``,
 ``add_arguments(parser)`` and ``run(args) -> int``; the options they share come from
 :mod:`rwsteer.cli._args`. This package is the top layer: it imports
 :mod:`rwsteer.studies`, :mod:`rwsteer.design` and :mod:`rwsteer.models`, none of which
@@ -52,9 +52,9 @@ def __getattr__(name: str) -> Any:
 
 
 def _commands() -> tuple[ModuleType, ...]:
-    from . import certify, design, export, linearize, reproduce, study
+    from . import certify, design, export, linearize, maneuver, reproduce, study
 
-    return (linearize, design, certify, export, study, reproduce)
+    return (linearize, design, certify, export, study, maneuver, reproduce)
 
 
 def build_parser() -> Parser:
