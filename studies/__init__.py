@@ -19,6 +19,15 @@ from .claims import Claim, StudyResult
 from .fig2 import Fig2Result, fig2_study
 from .fig4 import Fig4Result, fig4_study
 from .fig5 import Fig5Result, fig5_study
+from .lane_change import (
+    LANE_CHANGE_METRICS,
+    LaneChangePath,
+    LaneChangeResult,
+    PreviewDriver,
+    lane_change,
+)
+from .maneuver_study import ManeuverStudy, maneuver_study
+from .maneuvers import MANEUVER_DESIGNS, MachineSetup, machine_setup
 from .report import (
     DEFAULT_FORMATS,
     FIGURE_FORMATS,
@@ -37,6 +46,7 @@ from .sweep import (
     speed_sweep,
 )
 from .validity import ValidityResult, validity_study
+from .weave import WEAVE_METRICS, WeaveResult, weave_test
 
 __all__ = [
     "DEFAULT_FORMATS",
@@ -44,22 +54,35 @@ __all__ = [
     "DESIGNS",
     "DESIGN_LABELS",
     "FIGURE_FORMATS",
+    "LANE_CHANGE_METRICS",
+    "MANEUVER_DESIGNS",
     "METRICS",
+    "WEAVE_METRICS",
     "Claim",
     "DesignSweep",
     "Fig2Result",
     "Fig4Result",
     "Fig5Result",
+    "LaneChangePath",
+    "LaneChangeResult",
+    "MachineSetup",
+    "ManeuverStudy",
+    "PreviewDriver",
     "StudyResult",
     "SweepResult",
     "ValidityResult",
+    "WeaveResult",
     "check_formats",
     "fig2_study",
     "fig4_study",
     "fig5_study",
+    "lane_change",
+    "machine_setup",
+    "maneuver_study",
     "render_html",
     "speed_sweep",
     "study_metadata",
     "validity_study",
+    "weave_test",
     "write_study",
 ]

@@ -413,6 +413,13 @@ def _internal_model(
     m_phi = E[:, 2, :n]  # mᵀ Φ(η_j), (J, n)
     m_gamma = E[:, 2, n]  # mᵀ Γ(η_j), (J,)
     norm = float(np.sum(m_gamma**2))
+    reach = math.sqrt(norm / PREVIEW_POINTS)  # RMS sideways motion per rad of hand wheel
+    if not reach > 1e-6:
+        raise ParameterError(
+            f"preview_time = {preview!r} s is too short for this machine at {v:g} m/s: a "
+            f"hand-wheel step moves it only {reach:.3g} m/rad sideways within it; allowed: "
+            "a longer preview"
+        )
     weights = m_gamma / norm
     return eta, weights, weights @ m_phi
 
@@ -542,9 +549,7 @@ def lane_change(
         metrics=metrics,
         saturation=saturation,
         signals=sig,
-        end=float(sig.t[np.searchsorted(sig["X"], ends[-1])])
-        if sig["X"][-1] >= ends[-1]
-        else float(sig.t[-1]),
+        end=_exit_time(sig, float(ends[-1])),
     )
 
 
@@ -578,6 +583,12 @@ def _metrics(
         active |= on
     out["time_in_saturation"] = _duration(active, dt)
     return out, saturation
+
+
+def _exit_time(sig: Signals, x_end: float) -> float:
+    """First sample time [s] at which the CG is beyond the end of the exit lane."""
+    beyond = np.flatnonzero(sig["X"] > x_end)
+    return float(sig.t[beyond[0]] if beyond.size else sig.t[-1])
 
 
 def _duration(mask: NDArray[np.bool_], dt: FloatArray) -> float:

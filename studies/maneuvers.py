@@ -60,6 +60,10 @@ MAX_SIDESLIP: Final = 1.0
 spun out and the model (tyres, constant speed) no longer describes it."""
 
 
+DERIVATIVE_SUFFIXES: Final = ("_dot", "_ddot", "_dddot")
+"""Name suffixes of the first, second and third time derivatives of a signal."""
+
+
 def check_maneuver_design(name: object) -> str:
     """Return ``name`` if it is a design of the study (exact match), else raise."""
     for d in MANEUVER_DESIGNS:
@@ -198,8 +202,8 @@ class Signals:
     t : numpy.ndarray
         ``(T,)`` [s].
     values : dict
-        Signal name to ``(T,)`` array; ``<name>_dot`` and ``<name>_ddot`` are the exact
-        first and second time derivatives where they were asked for.
+        Signal name to ``(T,)`` array; ``<name>_dot``, ``<name>_ddot`` and
+        ``<name>_dddot`` are the exact time derivatives where they were asked for.
     """
 
     t: FloatArray
@@ -253,7 +257,8 @@ def simulate(
         Names to return (model outputs, extra outputs or states); all model outputs
         and extra outputs when empty.
     derivatives
-        Name to the order of exact time derivatives wanted (1 or 2).
+        Name to the order of exact time derivatives wanted (1 to 3), returned as
+        ``<name>_dot``, ``<name>_ddot``, ``<name>_dddot``.
     rtol, atol
         CVODES tolerances.
 
@@ -285,6 +290,9 @@ def simulate(
     exprs: list[ca.SX] = []
     labels: list[str] = []
     orders = dict(derivatives or {})
+    for n, k in orders.items():
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 3:
+            raise ParameterError(f"derivatives[{n!r}] = {k!r}; allowed: 1, 2 or 3")
     for n in wanted:
         if n not in names:
             raise ParameterError(f"signal {n!r} is unknown; known: {', '.join(names)}")
@@ -294,7 +302,7 @@ def simulate(
         for k in range(1, orders.get(n, 0) + 1):
             e = ca.jtimes(e, x, f) + ca.jacobian(e, time)
             exprs.append(e)
-            labels.append(n + "_dot" * (k == 1) + "_ddot" * (k == 2))
+            labels.append(n + DERIVATIVE_SUFFIXES[k - 1])
     fn = ca.Function("signals", [x, time, par], [ca.densify(ca.vertcat(*exprs))])
     T = t.size
     many = fn.map(T, "serial")

@@ -21,6 +21,7 @@ from ..models.parameters import ParameterError, parameter_specs
 from .catalog import DEFAULT_FORMATS, FIGURE_FORMATS, FigureFormat
 
 if TYPE_CHECKING:
+    from .maneuver_study import ManeuverStudy
     from .sweep import SweepResult
 
 __all__ = [
@@ -234,6 +235,8 @@ def render_html(
     *,
     metadata: dict[str, Any] | None = None,
     figures: Mapping[str, Mapping[str, bytes]] | None = None,
+    maneuvers: ManeuverStudy | None = None,
+    maneuver_figures: Mapping[str, Mapping[str, bytes]] | None = None,
 ) -> str:
     """The report as one HTML string with the figures embedded (no external files).
 
@@ -246,6 +249,11 @@ def render_html(
     figures
         Output of :func:`render_figures` with PNGs (other formats are ignored); the
         PNGs are rendered here when omitted.
+    maneuvers
+        The manoeuvre section (:func:`rwsteer.studies.maneuver_study`), if any.
+    maneuver_figures
+        Its figures with PNGs (:meth:`ManeuverStudy.render_figures`); rendered here when
+        omitted.
     """
     from .catalog import DESIGN_LABELS, METRICS
 
@@ -332,6 +340,13 @@ def render_html(
         b64 = base64.b64encode(figs[stem]["png"]).decode("ascii")
         parts.append(f"<h2>{html.escape(title)}</h2>")
         parts.append(f"<img alt='{html.escape(title)}' src='data:image/png;base64,{b64}'>")
+    if maneuvers is not None:
+        mfigs = (
+            maneuvers.render_figures(("png",), dpi=VECTOR_DPI, png_dpi=PNG_DPI)
+            if maneuver_figures is None
+            else maneuver_figures
+        )
+        parts.append(maneuvers.html_section(mfigs))
     parts.append("<h2>Machine parameters</h2>")
     values = P.as_dict()
     parts.append(
@@ -360,9 +375,12 @@ def write_study(
     formats: Sequence[str] | str = DEFAULT_FORMATS,
     progress: Progress | None = None,
     before_write: Callable[[], None] | None = None,
+    maneuvers: ManeuverStudy | None = None,
 ) -> list[str]:
     """Write the study folder: ``report.html``, the figure files, ``table.csv``,
-    ``table.json``, ``summary.csv``, ``metadata.json``.
+    ``table.json``, ``summary.csv``, ``metadata.json`` (and, with ``maneuvers``, the
+    manoeuvre section's ``weave_loops`` and ``lane_changes`` figures,
+    ``maneuvers_weave.csv``, ``maneuvers_lane_change.csv`` and ``maneuvers.json``).
 
     Everything is rendered in memory first, then written into a hidden staging folder
     which is renamed into place at the end (see :func:`rwsteer._io.staged_output_dir`):
@@ -396,6 +414,8 @@ def write_study(
         e.g. ``0.6 + 0.4 * fraction`` after the computation took 0 to 0.6.
     before_write
         Called once inside the staging folder before the first file is written.
+    maneuvers
+        The manoeuvre section (:func:`rwsteer.studies.maneuver_study`), or None.
 
     Returns
     -------
@@ -424,8 +444,15 @@ def write_study(
         report(stage, share * fraction)
 
     figs = render_figures(result, rendered, progress=figure_progress)
+    mfigs = (
+        {}
+        if maneuvers is None
+        else maneuvers.render_figures(rendered, dpi=VECTOR_DPI, png_dpi=PNG_DPI)
+    )
     report("assembling the report", share)
-    page = render_html(result, metadata=md, figures=figs)
+    page = render_html(
+        result, metadata=md, figures=figs, maneuvers=maneuvers, maneuver_figures=mfigs
+    )
     rows = result.rows()
     header = ["design", "speed", "damping"] + [m.name for m in METRICS]
     summary = result.summary()
@@ -434,7 +461,7 @@ def write_study(
         if before_write is not None:
             before_write()
         report("writing figures", share + step)
-        for stem, by_format in figs.items():
+        for stem, by_format in {**figs, **mfigs}.items():
             for fmt in fmts:
                 write_bytes(stage / f"{stem}.{fmt}", by_format[fmt])
         report("writing tables", share + 2 * step)
@@ -455,8 +482,23 @@ def write_study(
         s_header = list(summary[0]) if summary else []
         write_csv(stage / "summary.csv", s_header, ([s[h] for h in s_header] for s in summary))
         write_json(stage / "metadata.json", md)
+        if maneuvers is not None:
+            _write_maneuver_tables(stage, maneuvers)
         report("writing report.html", share + 3 * step)
         write_text(stage / "report.html", page)
         names = sorted(p.name for p in stage.iterdir())
     report("done", 1.0)
     return names
+
+
+def _write_maneuver_tables(stage: Path, maneuvers: ManeuverStudy) -> None:
+    """``maneuvers_weave.csv``, ``maneuvers_lane_change.csv`` and ``maneuvers.json``."""
+    for name, rows in (
+        ("maneuvers_weave.csv", maneuvers.weave_rows()),
+        ("maneuvers_lane_change.csv", maneuvers.lane_change_rows()),
+    ):
+        header = list(rows[0]) if rows else []
+        write_csv(
+            stage / name, header, ([("" if r[h] is None else r[h]) for h in header] for r in rows)
+        )
+    write_json(stage / "maneuvers.json", maneuvers.to_json())

@@ -15,8 +15,8 @@ rising is measured:
   ``a_y = 0.1 g`` of the loop's mean curve (the average of its rising and falling
   branches at equal ``a_y``); undefined when the loop does not reach 0.1 g. At an
   amplitude of 0.1 g (within 0.1 % of it) the branches meet at the tip, where the mean
-  curve's slope is ``τ̈/ä`` and its value ``τ`` at the peak (the limit of the branch
-  average);
+  curve's value is ``τ`` at the peak and its slope ``τ̈/ä − τ̇ a⃛/(3 ä²)`` (the limit of
+  the branch average, from the expansion about the peak);
 * ``torque_deadband`` [°]: the hand-wheel angle width of the torque–angle loop at zero
   torque (between the two instants the torque crosses zero).
 
@@ -121,10 +121,14 @@ class WeaveResult:
     window: tuple[float, float]
 
     def loop(self) -> dict[str, FloatArray]:
-        """The measured period: ``t`` [s], ``theta`` [rad], ``a_y`` [m/s²], ``tau_D`` [N m]."""
+        """The samples of the measured period (and one beyond each end): ``t`` [s],
+        ``theta`` [rad], ``a_y`` [m/s²], ``tau_D`` [N m]."""
         t = self.signals.t
         start, end = self.window
-        k = (t >= start - 1e-12) & (t <= end + 1e-12)
+        # one sample either side, so that the drawn loop closes
+        first = max(int(np.searchsorted(t, start)) - 1, 0)
+        last = min(int(np.searchsorted(t, end, side="right")) + 1, t.size)
+        k = slice(first, last)
         return {n: self.signals[n][k] for n in ("theta", "a_y", "tau_D")} | {"t": t[k]}
 
     def summary(self) -> dict[str, Any]:
@@ -378,7 +382,13 @@ def weave_test(
     sig: Signals | None = None
     peak = 0.0
     for _ in range(15):
-        sig = _simulate_weave(setup, theta0, omega, grid)
+        try:
+            sig = _simulate_weave(setup, theta0, omega, grid)
+        except SimulationError as exc:
+            raise SimulationError(
+                f"a weave peaking at {target:g} g cannot be reached at {setup.speed:g} m/s: "
+                f"with a hand-wheel amplitude of {math.degrees(theta0):.4g} deg {exc}"
+            ) from None
         peak = _last_peak(sig, period)
         history.append((theta0, peak))
         if abs(peak / goal - 1.0) <= tol:
@@ -437,7 +447,7 @@ def _simulate_weave(setup: MachineSetup, theta0: float, omega: float, grid: Floa
         grid=grid,
         parameters=[(a, theta0), (w, omega)],
         outputs=names,
-        derivatives={"a_y": 2, "tau_D": 2, "theta": 1},
+        derivatives={"a_y": 3, "tau_D": 2, "theta": 1},
     )
 
 
@@ -448,6 +458,17 @@ def _last_peak(sig: Signals, period: float) -> float:
     tp = _peak(t[k], sig["a_y"][k], sig["a_y_dot"][k], sig["a_y_ddot"][k])
     spline = _hermite(t[k], sig["a_y"][k], sig["a_y_dot"][k])
     return float(spline(tp))
+
+
+def _tip_slope(tau_dot: float, tau_ddot: float, ay_ddot: float, ay_dddot: float) -> float:
+    """Slope of the loop's mean curve at its tip, from the derivatives at the peak.
+
+    Near the peak ``a = a_p − ½α s² + ⅙ a₃ s³`` (``α = −ä > 0``, ``a₃ = a⃛``), the level
+    ``a_p − ε`` is crossed at ``s = ±σ + κσ²`` with ``σ = √(2ε/α)``, ``κ = a₃/(6α)``, and
+    the two branches' torques average to ``τ_p + (τ̇ κ + ½ τ̈) σ²``: linear in ``ε``, with
+    slope ``dτ̄/da = τ̈/ä − τ̇ a⃛ / (3 ä²)`` (the second term vanishes for a sine).
+    """
+    return tau_ddot / ay_ddot - tau_dot * ay_dddot / (3.0 * ay_ddot**2)
 
 
 def _metrics(
@@ -486,7 +507,11 @@ def _metrics(
     if a_p < level * (1.0 - TIP_BAND):
         out["torque_at_01g"] = out["torque_gradient_01g"] = None
     elif a_p - level <= TIP_BAND * a_p:
-        slope = float(_hermite(tt, tau_d, tau_dd).derivative()(tp)) / float(Ad.derivative()(tp))
+        # the mean curve's expansion about the tip (see _tip_slope)
+        Add = _hermite(tt, ay_dd, sig["a_y_dddot"][region])  # ä, and a⃛ as its slope
+        slope = _tip_slope(
+            float(Tqd(tp)), float(Tqd.derivative()(tp)), float(Add(tp)), float(Add.derivative()(tp))
+        )
         out["torque_at_01g"] = float(Tq(tp)) + slope * (level - a_p)
         out["torque_gradient_01g"] = GRAVITY * slope
     else:

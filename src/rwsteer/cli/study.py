@@ -94,6 +94,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="output folder (default results/<vehicle>-<UTC timestamp>)",
     )
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
+    p.add_argument(
+        "--maneuvers",
+        action="store_true",
+        help="add the manoeuvre section: weave tests at 5, 11, 20 m/s and a double lane "
+        "change at 11 m/s of every design on the nonlinear machine (about 10 s more)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -126,6 +132,16 @@ def run(args: argparse.Namespace) -> int:
         step_torque=args.step_torque,
         progress=lambda s, f: bar(s, COMPUTE_SHARE * f),
     )
+    maneuvers = None
+    if args.maneuvers:
+        from rwsteer.studies import maneuver_study
+
+        maneuvers = maneuver_study(
+            params,
+            tuple(result.designs),
+            region=region,
+            progress=lambda s, f: bar(s, COMPUTE_SHARE * (0.9 + 0.1 * f)),
+        )
     md = study_metadata(
         result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
     )
@@ -136,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         metadata=md,
         formats=formats,
         progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
+        maneuvers=maneuvers,
     )
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
     for s in result.summary():
