@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from rwsteer.design import DEFAULT_REGION, design
+from rwsteer.design import DEFAULT_REGION, Method, design
 from rwsteer.models import Parameters, linearize, linearize_sweep
 from rwsteer.studies import speed_sweep
 from rwsteer.studies.sweep import _actuator_directions
@@ -46,7 +46,7 @@ def _slow_pole_error(v: float, K: np.ndarray, omega: float) -> float:
 
 @pytest.mark.parametrize("method", ["emulation", "optimal-damping", "lqr", "feel-lqr"])
 @pytest.mark.parametrize("v", [5.0, 11.0, 25.0])
-def test_infinitely_fast_servo_recovers_the_sbw_poles(method: str, v: float) -> None:
+def test_infinitely_fast_servo_recovers_the_sbw_poles(method: Method, v: float) -> None:
     K = design(method, REF, [v]).K[0]
     e3, e4, e5 = (_slow_pole_error(v, K, w) for w in (1e3, 1e4, 1e5))
     # The servo's lag is ~2ζ/ω: the slow poles move by O(1/ω). At 1e5 rad/s they agree

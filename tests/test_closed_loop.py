@@ -27,11 +27,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from rwsteer.design import design
+from rwsteer.design import Method, design
 from rwsteer.errors import SimulationError
 from rwsteer.models import Parameters, linearize
 from rwsteer.models.closed_loop import (
     SATURATION_KNEE,
+    ClosedLoopModel,
     closed_loop_model,
     integrate,
     soft_saturation,
@@ -75,7 +76,9 @@ def _simulate_step(
     return integrate(model.x, ode, par, t, np.zeros(model.x.numel()), grid, values, atol=1e-16)
 
 
-def _linear_closed_loop(system: str, params: Parameters, speed: float, K: np.ndarray):
+def _linear_closed_loop(
+    system: str, params: Parameters, speed: float, K: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     lm = linearize(system, speed, params)
     if "u" not in lm.inputs:
         return lm.A, lm.B[:, 0], lm.states
@@ -85,13 +88,14 @@ def _linear_closed_loop(system: str, params: Parameters, speed: float, K: np.nda
     return A, lm.B[:, lm.inputs.index("tau_D")], lm.states
 
 
-SBW = [
+SBW: list[tuple[str, dict[str, object]]] = [
     # (linear system, model options)
     ("sbw", {"tyre": "linear", "actuator": "ideal", "inductance": False}),
     ("sbw-full", {"tyre": "linear", "actuator": "ideal", "inductance": True}),
     ("sbw-actuator", {"tyre": "linear", "actuator": "servo", "inductance": False}),
 ]
-CASES = [
+METHODS: tuple[Method, ...] = ("emulation", "lqr", "feel-emulation")
+CASES: list[tuple[str, str, dict[str, object], Method | None]] = [
     *[
         (system, "sbw", opts, method)
         for system, opts in SBW
@@ -104,7 +108,7 @@ CASES = [
 
 @pytest.mark.parametrize(("system", "steering", "options", "method"), CASES)
 def test_small_signal_simulation_equals_the_linear_zoh_response(
-    system: str, steering: str, options: dict[str, object], method: str | None
+    system: str, steering: str, options: dict[str, object], method: Method | None
 ) -> None:
     speed = 11.0
     K = np.zeros(4) if method is None else design(method, REF, [speed]).K[0]
@@ -175,7 +179,9 @@ def test_soft_saturation_is_twice_continuously_differentiable_at_the_knee() -> N
 
 
 # ----------------------------------------------------------------- limits and energy
-def _torque_signals(K: np.ndarray, torque: float, grid: np.ndarray, params: Parameters):
+def _torque_signals(
+    K: np.ndarray, torque: float, grid: np.ndarray, params: Parameters
+) -> tuple[ClosedLoopModel, np.ndarray, dict[str, np.ndarray]]:
     model = closed_loop_model("sbw", tyre="magic", actuator="servo", inductance=True)
     t = ca.SX.sym("t")
     ode = ca.substitute(model.f, model.w, ca.DM([torque]))

@@ -36,14 +36,21 @@ from rwsteer.studies.lane_change import (
     lane_change,
 )
 from rwsteer.studies.maneuvers import machine_setup
-from rwsteer.studies.weave import WEAVE_METRICS, weave_test
+from rwsteer.studies.sweep import SweepResult
+from rwsteer.studies.weave import WEAVE_METRICS, WeaveResult, weave_test
 
 REF = Parameters.reference()
 # The linear checks need every limit inside its linear range: the LQR design renders up to
 # 1600 N m/g at 5 m/s, beyond the drive's 80 A. The current limit changes no gain.
 WIDE = REF.replace(I_max=1e4)
 HUNDRED_DEG = math.radians(100.0)
-LINEAR = {"tyre": "linear", "actuator": "ideal", "inductance": False}
+
+
+def _linear_weave(design: str, params: Parameters, v: float, amplitude: float) -> WeaveResult:
+    """The weave on the machine with linear tyres, the ideal actuator, no inductance."""
+    return weave_test(
+        design, params, v, amplitude=amplitude, tyre="linear", actuator="ideal", inductance=False
+    )
 
 
 def _angle_imposed(
@@ -108,17 +115,17 @@ def _closed_forms(T: complex, G: complex, amplitude: float) -> dict[str, float]:
 
 
 @pytest.fixture(scope="module")
-def linear_study():  # type: ignore[no-untyped-def]
+def linear_study() -> SweepResult:
     return speed_sweep(speeds=[5.0, 11.0, 20.0])
 
 
 @pytest.mark.parametrize("v", [5.0, 11.0, 20.0])
 @pytest.mark.parametrize("design", DESIGNS)
 def test_small_weave_equals_the_linear_frequency_response(
-    linear_study, design: str, v: float
-) -> None:  # type: ignore[no-untyped-def]
+    linear_study: SweepResult, design: str, v: float
+) -> None:
     amplitude = 0.01  # g: steering angles below 1°, the chassis geometry is linear to 1e-4
-    res = weave_test(design, WIDE, v, amplitude=amplitude, **LINEAR)
+    res = _linear_weave(design, WIDE, v, amplitude)
     k = list(linear_study.speeds).index(v)
     ref = {
         "torque_gradient_0g": linear_study.metric(design, "weave_torque_gradient")[k],
@@ -157,7 +164,7 @@ def test_weave_at_and_beyond_01g_equals_the_closed_forms(
     # enters its slope three times over): at 11 m/s (1.75° of rear steer at 0.1 g) the
     # emulation's 0.1 g slope is 1.2 % below its 0 g slope; at 20 and 30 m/s (below
     # 0.8°) the geometry is linear to 0.3 % and the closed forms hold to 1 %.
-    res = weave_test(design, WIDE, v, amplitude=amplitude, **LINEAR)
+    res = _linear_weave(design, WIDE, v, amplitude)
     system = "sbw" if machine_setup(design, WIDE, v).steering == "sbw" else design
     T, G = _angle_imposed(design, v, 2 * math.pi * 0.2, system, WIDE)
     want, scale = _closed_forms(T, G, amplitude), _scales(T, G, amplitude)
@@ -278,7 +285,7 @@ def test_preview_law_is_the_least_squares_preview() -> None:
         sol = solve_ivp(
             lambda t, x: F @ x + g * theta, (0, eta[-1]), x0, t_eval=eta, rtol=1e-12, atol=1e-14
         )
-        return sol.y[2]
+        return np.asarray(sol.y[2], dtype=float)
 
     gamma = run(np.zeros(4), 1.0)
     free = run(z0, 0.0)
