@@ -19,6 +19,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The main study: study.md
+  - Manoeuvres on the nonlinear machine: maneuvers.md
   - Theory:
       - Models: models.md
       - Conventions: conventions.md

@@ -3,6 +3,13 @@
 The public API is flat: ``from rwsteer.models import Parameters, linearize``.
 """
 
+from .closed_loop import (
+    SATURATION_KNEE,
+    ClosedLoopModel,
+    SimulationError,
+    closed_loop_model,
+    soft_saturation,
+)
 from .handling import (
     Axle,
     characteristic_speed,
@@ -64,9 +71,11 @@ __all__ = [
     "CONVENTIONS",
     "DEFAULT_VEHICLE",
     "GRAVITY",
+    "SATURATION_KNEE",
     "STATE_UNITS",
     "SYSTEMS",
     "Axle",
+    "ClosedLoopModel",
     "Convention",
     "LinearModel",
     "LinearSweep",
@@ -74,6 +83,7 @@ __all__ = [
     "ParameterError",
     "ParameterSpec",
     "Parameters",
+    "SimulationError",
     "SteadyState",
     "SteadyStateError",
     "SymbolicSystem",
@@ -81,6 +91,7 @@ __all__ = [
     "characteristic_speed",
     "check_convention",
     "check_system",
+    "closed_loop_model",
     "critical_speed",
     "front_torque_gradient",
     "lateral_acceleration_gain",
@@ -94,6 +105,7 @@ __all__ = [
     "onset_speed",
     "parameter_specs",
     "rear_steer_sign",
+    "soft_saturation",
     "sorted_poles",
     "spectral_abscissa",
     "steady_state",

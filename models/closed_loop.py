@@ -78,6 +78,7 @@ __all__ = [
     "ActuatorModel",
     "ClosedLoopModel",
     "HandInput",
+    "SimulationError",
     "Steering",
     "closed_loop_model",
     "integrate",

@@ -16,17 +16,17 @@ ends live in :mod:`rwsteer.cli`.
 from __future__ import annotations
 
 from .claims import Claim, StudyResult
-from .fig2 import Fig2Result, fig2_study
-from .fig4 import Fig4Result, fig4_study
-from .fig5 import Fig5Result, fig5_study
-from .lane_change import (
+from .double_lane_change import (
     LANE_CHANGE_METRICS,
     LaneChangePath,
     LaneChangeResult,
     PreviewDriver,
     lane_change,
 )
-from .maneuver_study import ManeuverStudy, maneuver_study
+from .fig2 import Fig2Result, fig2_study
+from .fig4 import Fig4Result, fig4_study
+from .fig5 import Fig5Result, fig5_study
+from .maneuver_report import ManeuverStudy, maneuver_study
 from .maneuvers import MANEUVER_DESIGNS, MachineSetup, machine_setup
 from .report import (
     DEFAULT_FORMATS,

@@ -12,7 +12,7 @@ signals on the output grid, with their exact time derivatives where asked for (f
 symbolic model, not from differences).
 
 The weave test is :mod:`rwsteer.studies.weave`, the double lane change
-:mod:`rwsteer.studies.lane_change`.
+:mod:`rwsteer.studies.double_lane_change`.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from ..models.parameters import ParameterError, parameter_specs
 from .catalog import DEFAULT_FORMATS, FIGURE_FORMATS, FigureFormat
 
 if TYPE_CHECKING:
-    from .maneuver_study import ManeuverStudy
+    from .maneuver_report import ManeuverStudy
     from .sweep import SweepResult
 
 __all__ = [

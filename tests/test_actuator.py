@@ -13,13 +13,15 @@ The hand-derived matrices of ``sbw-actuator`` are checked with every other syste
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from rwsteer.design import DEFAULT_REGION, Method, design
+from rwsteer.design import DEFAULT_REGION, METHODS, Method, design
 from rwsteer.models import Parameters, linearize, linearize_sweep
 from rwsteer.studies import speed_sweep
 from rwsteer.studies.sweep import _actuator_directions
@@ -114,3 +116,23 @@ def test_columns_have_no_bandwidth_and_the_servo_metric_is_per_speed(study) -> N
     assert np.all(np.isnan(study.metric("optimal-damping", "actuator_bandwidth_region")))
     sweep = linearize_sweep("sbw-actuator", study.speeds, REF)
     assert sweep.states[-2:] == ("delta_R", "delta_R_dot")
+
+
+def test_the_documented_bandwidth_table_is_recomputed() -> None:
+    page = (Path(__file__).resolve().parent.parent / "docs" / "maneuvers.md").read_text("utf-8")
+    begin, end = "<!-- BEGIN bandwidth-table -->\n", "<!-- END bandwidth-table -->"
+    table = page[page.index(begin) + len(begin) : page.index(end)]
+    speeds = [5.0, 11.0, 20.0, 30.0]
+    res = speed_sweep(speeds=speeds, designs=list(METHODS))
+
+    def cell(x: float) -> str:  # the page's format: 3 significant digits
+        if np.isnan(x):
+            return "–"
+        return "≤ 0.1" if x <= 0.1 * (1 + 1e-12) else f"{x:.3g}"
+
+    rows = ["| design | 5 m/s | 11 m/s | 20 m/s | 30 m/s |", "|---|---|---|---|---|"]
+    for m in METHODS:
+        s_, r_ = (res.metric(m, f"actuator_bandwidth_{c}") for c in ("stable", "region"))
+        cells = [f"{cell(a)} / {cell(b)}" for a, b in zip(s_, r_, strict=True)]
+        rows.append(f"| `{m}` | " + " | ".join(cells) + " |")
+    assert table == "\n".join(rows) + "\n"

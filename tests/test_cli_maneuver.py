@@ -16,8 +16,8 @@ import pytest
 
 from rwsteer.cli import main
 from rwsteer.studies import DESIGNS
-from rwsteer.studies.lane_change import LANE_CHANGE_METRICS
-from rwsteer.studies.maneuver_study import MANEUVER_FIGURES
+from rwsteer.studies.double_lane_change import LANE_CHANGE_METRICS
+from rwsteer.studies.maneuver_report import MANEUVER_FIGURES
 from rwsteer.studies.weave import WEAVE_METRICS
 
 

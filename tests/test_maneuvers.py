@@ -28,7 +28,7 @@ from rwsteer.models import GRAVITY, Parameters, linearize
 from rwsteer.models.closed_loop import SATURATION_KNEE
 from rwsteer.models.parameters import ParameterError
 from rwsteer.studies import DESIGNS, speed_sweep
-from rwsteer.studies.lane_change import (
+from rwsteer.studies.double_lane_change import (
     LANE_CHANGE_METRICS,
     LaneChangePath,
     PreviewDriver,

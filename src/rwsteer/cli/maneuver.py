@@ -163,7 +163,7 @@ def _run_weave(args: argparse.Namespace, params: Any, region: Any) -> Any:
 
 
 def _run_lane_change(args: argparse.Namespace, params: Any, region: Any) -> Any:
-    from rwsteer.studies.lane_change import PreviewDriver, lane_change
+    from rwsteer.studies.double_lane_change import PreviewDriver, lane_change
 
     driver = PreviewDriver() if args.preview is None else PreviewDriver(preview_time=args.preview)
     return lane_change(
@@ -179,7 +179,7 @@ def _run_lane_change(args: argparse.Namespace, params: Any, region: Any) -> Any:
 
 
 def _print_metrics(result: Any) -> None:
-    from rwsteer.studies.lane_change import LANE_CHANGE_METRICS, LaneChangeResult
+    from rwsteer.studies.double_lane_change import LANE_CHANGE_METRICS, LaneChangeResult
     from rwsteer.studies.weave import WEAVE_METRICS
 
     s = result.setup

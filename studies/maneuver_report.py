@@ -2,7 +2,7 @@
 
 :func:`maneuver_study` runs, for every design of a study, the weave test
 (:func:`rwsteer.studies.weave.weave_test`, 0.2 Hz, 0.1 g) at 5, 11 and 20 m/s and the
-double lane change (:func:`rwsteer.studies.lane_change.lane_change`) at the machine's
+double lane change (:func:`rwsteer.studies.double_lane_change.lane_change`) at the machine's
 road speed of 11 m/s, on the nonlinear machine with magic-formula tyres and the rear
 servo. A manoeuvre that cannot be completed (the machine spins out, the amplitude cannot
 be reached) is recorded with its reason instead of stopping the study. The result gives
@@ -25,7 +25,7 @@ from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..errors import SimulationError
 from ..models.parameters import GRAVITY, Parameters
 from .catalog import DESIGN_LABELS, WEAVE_AMPLITUDE, WEAVE_FREQUENCY
-from .lane_change import LANE_CHANGE_METRICS, LaneChangeResult, lane_change
+from .double_lane_change import LANE_CHANGE_METRICS, LaneChangeResult, lane_change
 from .maneuvers import check_maneuver_design
 from .weave import WEAVE_METRICS, WeaveResult, weave_test
 

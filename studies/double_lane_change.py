@@ -19,14 +19,16 @@ The driver
 ----------
 MacAdam's optimal preview control (C. C. MacAdam, "Application of an optimal preview
 control for simulation of closed-loop automobile driving", IEEE Trans. SMC-11(6),
-1981, pp. 393–399), single preview point: the driver holds an internal linear model of
-the machine — the linear single-track chassis of :mod:`rwsteer.models` steered by the
-hand-wheel angle (``δ = θ/i_S`` front, ``δ_R = ∓θ/i_S`` rear) and the lateral
-kinematics ``Ẏ = v (ψ + β)``, ``ψ̇ = r`` —, predicts the lateral position one preview
-time ``T_p`` ahead with the steering held, and chooses the angle that puts it on the path
-there: with ``z = [β, r, Y, ψ]``, ``Φ = e^{F T_p}`` and ``Γ = ∫₀^{T_p} e^{F s} ds g``,
+1981, pp. 393–399) with uniform weighting over the preview window: the driver holds an
+internal linear model of the machine — the linear single-track chassis of
+:mod:`rwsteer.models` steered by the hand-wheel angle (``δ = θ/i_S`` front,
+``δ_R = ∓θ/i_S`` rear; through the rear servo when the machine has one), with the
+lateral kinematics ``Ẏ = v (ψ + β)``, ``ψ̇ = r`` — and chooses the angle that, held over
+the window ``(0, T_p]``, minimises the summed squared previewed error at
+:data:`PREVIEW_POINTS` equally spaced instants ``η_j``: with the model state ``z``,
+``Φ_j = e^{F η_j}`` and ``Γ_j = ∫₀^{η_j} e^{F s} ds g``,
 
-``θ* = (y_ref(X + v T_p) − mᵀ Φ z) / (mᵀ Γ)``,   ``mᵀ = [0, 0, 1, 0]``.
+``θ* = Σ_j mᵀΓ_j (y_ref(X + v η_j) − mᵀ Φ_j z) / Σ_j (mᵀΓ_j)²``,   ``mᵀ = [0, 0, 1, 0, …]``.
 
 MacAdam's transport delay ``τ`` is a first-order Padé approximant ``(1 − sτ/2)/(1 + sτ/2)``
 and the driver's neuromuscular lag a first-order filter ``1/(1 + s T_N)``; the
@@ -215,10 +217,12 @@ class PreviewDriver:
 
     Notes
     -----
-    Engineering estimates: a preview of 1.5 s and a delay of 0.2 s are in the range
-    MacAdam's lane-change simulations used; the arm's 30 N m/rad and 2 N m s/rad hold
-    the hand wheel firmly (a driver in an evasive manoeuvre), its rendered torque
-    (about 2 N m/rad on the reference machine) then changes the angle by a few percent.
+    Engineering estimates. The delay of 0.2 s is of the order MacAdam's simulations
+    used; the preview of 2 s is longer than a car driver's because a rear-steered
+    machine first moves the wrong way (with 1 to 1.5 s the steer-by-wire designs on the
+    reference machine spin out at 11 m/s). The arm's 30 N m/rad and 2 N m s/rad hold the
+    hand wheel firmly (a driver in an evasive manoeuvre); a rendered stiffness of a few
+    N m/rad then changes the angle by a few percent.
     """
 
     preview_time: float = 2.0
