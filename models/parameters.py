@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Final
 
 import numpy as np
@@ -26,6 +27,8 @@ from .._validate import INPUT_RANGES, Range
 from ..errors import ParameterError
 
 __all__ = [
+    "ACTUATOR_DEFAULTS",
+    "ACTUATOR_SYMBOLS",
     "BUILTIN_VEHICLES",
     "DEFAULT_VEHICLE",
     "GRAVITY",
@@ -149,6 +152,11 @@ class Parameters:
     back-EMF damping at the hand wheel, ``K_M K_B i_H² / R``, may not exceed the
     admissible synthetic damping (1e4 N m s/rad, see
     :data:`rwsteer.models.INPUT_RANGES`), since it is the emulation designs' default.
+
+    The actuator fields (:data:`ACTUATOR_SYMBOLS`: the rear steering servo and the
+    haptic drive's current limit) have documented defaults (:data:`ACTUATOR_DEFAULTS`)
+    and are used only by the linear system ``sbw-actuator`` and the nonlinear
+    closed-loop simulation.
     """
 
     # --- chassis (single-track model) ---
@@ -376,6 +384,60 @@ class Parameters:
             limits="12-48 V vehicle supplies to 800 V traction systems",
         )
     )
+    # --- actuators: rear-axle steering servo and the haptic drive's current limit ---
+    # Optional (documented defaults, the [actuator] table of a vehicle file); used by
+    # the linear system sbw-actuator and the nonlinear closed-loop simulation only.
+    omega_A: float = field(
+        default=10.0,
+        metadata=_p(
+            "rad/s",
+            "rear steering servo bandwidth: natural frequency of the second-order position loop",
+            lower=0.1,
+            upper=1e4,
+            limits="from a sluggish hydraulic cylinder loop to an electric servo far faster "
+            "than the chassis; below 0.1 rad/s the servo is slower than any handling mode",
+        ),
+    )
+    zeta_A: float = field(
+        default=0.7,
+        metadata=_p(
+            "1",
+            "rear steering servo damping ratio",
+            lower=0.05,
+            upper=10.0,
+            limits="a barely damped to a heavily overdamped position loop",
+        ),
+    )
+    rate_A: float = field(
+        default=0.5,
+        metadata=_p(
+            "rad/s",
+            "rear steering servo rate limit (road-wheel angle)",
+            lower=1e-3,
+            upper=100.0,
+            limits="from a pump-starved cylinder to no practical limit",
+        ),
+    )
+    angle_A: float = field(
+        default=0.6,
+        metadata=_p(
+            "rad",
+            "rear steering servo angle limit (road-wheel lock angle)",
+            lower=1e-3,
+            upper=0.5 * math.pi,
+            limits="up to a right angle, where the single-track kinematics end",
+        ),
+    )
+    I_max: float = field(
+        default=80.0,
+        metadata=_p(
+            "A",
+            "current limit of the haptic motor drive",
+            lower=0.1,
+            upper=1e4,
+            limits="from a signal-level drive to industrial servo amplifiers",
+        ),
+    )
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -453,7 +515,8 @@ class Parameters:
         Parameters
         ----------
         values
-            ``{symbol: value}`` with every symbol of :meth:`symbols`.
+            ``{symbol: value}`` with every required symbol of :meth:`symbols`; the
+            actuator symbols (:data:`ACTUATOR_SYMBOLS`) may be left out (defaults).
         source
             Where the mapping came from, quoted in error messages.
         """
@@ -464,11 +527,11 @@ class Parameters:
                 f"{source}: unknown parameter(s) {', '.join(unknown)}; "
                 f"allowed: {', '.join(cls.symbols())}"
             )
-        missing = [n for n in cls.symbols() if n not in values]
+        missing = [n for n in cls.symbols() if n not in values and n not in ACTUATOR_SYMBOLS]
         if missing:
             raise ParameterError(f"{source}: missing parameter(s) {', '.join(missing)}")
         try:
-            return cls(**{k: values[k] for k in cls.symbols()})  # type: ignore[arg-type]
+            return cls(**{k: values[k] for k in cls.symbols() if k in values})  # type: ignore[arg-type]
         except ParameterError as exc:
             raise ParameterError(f"{source}: {exc}") from None
 
@@ -500,14 +563,32 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
 
 def _build_doc() -> str:
     lines = [Parameters.__doc__ or "", "", "    Attributes", "    ----------"]
-    for s in parameter_specs():
+    for f, s in zip(dataclasses.fields(Parameters), parameter_specs(), strict=True):
+        default = "" if f.default is dataclasses.MISSING else f", default {f.default:g}"
         lines.append(f"    {s.symbol} : float")
-        text = f"{s.description} [{s.unit}], {s.allowed()}: {s.limits}."
+        text = f"{s.description} [{s.unit}], {s.allowed()}{default}: {s.limits}."
         lines += textwrap.wrap(text, width=88, initial_indent=" " * 8, subsequent_indent=" " * 8)
     return "\n".join(lines) + "\n"
 
 
 Parameters.__doc__ = _build_doc()
+
+ACTUATOR_SYMBOLS: Final = ("omega_A", "zeta_A", "rate_A", "angle_A", "I_max")
+"""The optional parameters (the ``[actuator]`` table of a vehicle file), in field order:
+rear steering servo bandwidth ``omega_A`` [rad/s] (the natural frequency of its
+second-order position loop, not Hz), damping ratio ``zeta_A`` [1], rate limit ``rate_A``
+[rad/s] and angle limit ``angle_A`` [rad] of the road wheels, and the haptic drive's
+current limit ``I_max`` [A]."""
+
+ACTUATOR_DEFAULTS: Final[Mapping[str, float]] = MappingProxyType(
+    {
+        f.name: float(f.default)
+        for f in dataclasses.fields(Parameters)
+        if f.name in ACTUATOR_SYMBOLS and isinstance(f.default, float)
+    }
+)
+"""Default of each :data:`ACTUATOR_SYMBOLS` entry (engineering estimates for the
+built-in machine class; the basis of each is in ``docs/reference-vehicle.md``)."""
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -638,7 +719,9 @@ Sensors.__doc__ = _build_sensor_doc()
 BUILTIN_VEHICLES: Final = ("forage-harvester",)
 """Names of the vehicle files shipped with the package."""
 
-_TOP_LEVEL_KEYS: Final = frozenset({"name", "description", "parameters", "sensors", "sources"})
+_TOP_LEVEL_KEYS: Final = frozenset(
+    {"name", "description", "parameters", "actuator", "sensors", "sources"}
+)
 
 
 def load_vehicle(vehicle: str | Path) -> Parameters:
@@ -646,9 +729,12 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
 
     The file has optional ``name`` and ``description`` strings, an optional
     ``[sources]`` table (``symbol = "basis of the value"``, for parameters and sensor
-    fields), a ``[parameters]`` table with every symbol of :meth:`Parameters.symbols`
-    in SI units, and an optional ``[sensors]`` table (see :func:`load_sensors`, which
-    reads it; it is validated here too).
+    fields), a ``[parameters]`` table with every required symbol of
+    :meth:`Parameters.symbols` in SI units, an optional ``[actuator]`` table with any of
+    :data:`ACTUATOR_SYMBOLS` (the others keep :data:`ACTUATOR_DEFAULTS`; an actuator
+    symbol may also stand in ``[parameters]``, as ``rwsteer linearize --json`` lists it,
+    but not in both tables), and an optional ``[sensors]`` table (see
+    :func:`load_sensors`, which reads it; it is validated here too).
 
     Parameters
     ----------
@@ -659,7 +745,8 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
     ------
     ParameterError
         Unknown built-in name, unreadable or malformed file, unknown, missing,
-        non-numeric or non-finite keys, a ``[sources]`` key that is not a parameter
+        non-numeric or non-finite keys, an ``[actuator]`` key that is not an actuator
+        symbol or one given in both tables, a ``[sources]`` key that is not a parameter
         symbol, or values outside their admissible range.
     """
     text, source = _read_vehicle_text(vehicle)
@@ -692,7 +779,22 @@ def load_vehicle(vehicle: str | Path) -> Parameters:
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise ParameterError(f"{source}: missing [parameters] table")
-    params = Parameters.from_mapping(table, source=source)
+    actuator = data.get("actuator", {})
+    if not isinstance(actuator, dict):
+        raise ParameterError(f"{source}: [actuator] must be a table")
+    stray = sorted(set(actuator) - set(ACTUATOR_SYMBOLS))
+    if stray:
+        raise ParameterError(
+            f"{source}: [actuator] has unknown key(s) {', '.join(stray)}; allowed: "
+            f"{', '.join(ACTUATOR_SYMBOLS)}"
+        )
+    twice = [k for k in ACTUATOR_SYMBOLS if k in actuator and k in table]
+    if twice:
+        raise ParameterError(
+            f"{source}: {', '.join(twice)} given in both [parameters] and [actuator]; "
+            "allowed: one of the two"
+        )
+    params = Parameters.from_mapping({**table, **actuator}, source=source)
     _sensors_from_data(data, source)  # a bad [sensors] table is refused by every command
     return params
 

@@ -129,6 +129,16 @@ METRICS: Final = (
         "the study's sample time (with one sample of delay the bound of "
         "rwsteer.design.passivity); b the physical damping, back-EMF included",
     ),
+    Metric(
+        "actuator_bandwidth_stable",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the loop stable",
+    ),
+    Metric(
+        "actuator_bandwidth_region",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the poles in the region",
+    ),
 )
 """Columns of the study table, in order."""
 
