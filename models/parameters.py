@@ -392,10 +392,10 @@ class Parameters:
         metadata=_p(
             "rad/s",
             "rear steering servo bandwidth: natural frequency of the second-order position loop",
-            lower=0.1,
-            upper=1e4,
-            limits="from a sluggish hydraulic cylinder loop to an electric servo far faster "
-            "than the chassis; below 0.1 rad/s the servo is slower than any handling mode",
+            lower=0.01,
+            upper=1e6,
+            limits="from a servo far slower than any handling mode to one so fast that it "
+            "is the ideal actuator of sbw (the study searches 0.1-1000 rad/s)",
         ),
     )
     zeta_A: float = field(
@@ -424,8 +424,9 @@ class Parameters:
             "rad",
             "rear steering servo angle limit (road-wheel lock angle)",
             lower=1e-3,
-            upper=0.5 * math.pi,
-            limits="up to a right angle, where the single-track kinematics end",
+            upper=1.5,
+            limits="up to 1.5 rad (86 deg), short of a right angle where the single-track "
+            "kinematics end",
         ),
     )
     I_max: float = field(
@@ -564,9 +565,9 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
 def _build_doc() -> str:
     lines = [Parameters.__doc__ or "", "", "    Attributes", "    ----------"]
     for f, s in zip(dataclasses.fields(Parameters), parameter_specs(), strict=True):
-        default = "" if f.default is dataclasses.MISSING else f", default {f.default:g}"
+        default = "" if f.default is dataclasses.MISSING else f"; default {f.default:g}"
         lines.append(f"    {s.symbol} : float")
-        text = f"{s.description} [{s.unit}], {s.allowed()}{default}: {s.limits}."
+        text = f"{s.description} [{s.unit}], {s.allowed()}: {s.limits}{default}."
         lines += textwrap.wrap(text, width=88, initial_indent=" " * 8, subsequent_indent=" " * 8)
     return "\n".join(lines) + "\n"
 

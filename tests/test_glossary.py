@@ -252,6 +252,10 @@ def _tex_to_code(tex: str) -> str:
     return sym.lstrip("\\")
 
 
+# Parameters whose code name is a word, not a TeX symbol: the symbol the pages write.
+WORD_NAMES = {"rate_A": r"\dot\delta_\text{max}", "angle_A": r"\delta_\text{max}"}
+
+
 def test_parameter_rows_are_the_parameter_metadata() -> None:
     rows = _table_with("parameter")
     fields = Parameters.__dataclass_fields__
@@ -261,6 +265,9 @@ def test_parameter_rows_are_the_parameter_metadata() -> None:
         meta = fields[name].metadata
         assert r["unit"] == meta["unit"].replace("^2", "²"), name
         assert r["meaning"] == meta["description"], name
+        if name in WORD_NAMES:
+            assert r["symbol"] == f"${WORD_NAMES[name]}$", name
+            continue
         assert _tex_to_code(r["symbol"]) == name, f"{r['symbol']} is not the symbol of {name}"
 
 

@@ -43,8 +43,8 @@ RANGES = {
     "J_S": (1e-3, 2.0), "d_S": (0.0, 1e6), "R": (1e-3, 100.0), "L": (1e-6, 1.0),
     "K_M": (1e-3, 10.0), "K_B": (1e-3, 10.0), "J_H": (1e-6, 0.1), "K_F": (0.0, 1.0),
     "i_H": (1.0, 100.0), "i_M": (1.0, 1e4), "U_max": (1.0, 1e3),
-    "omega_A": (0.1, 1e4), "zeta_A": (0.05, 10.0), "rate_A": (1e-3, 100.0),
-    "angle_A": (1e-3, 0.5 * 3.141592653589793), "I_max": (0.1, 1e4),
+    "omega_A": (0.01, 1e6), "zeta_A": (0.05, 10.0), "rate_A": (1e-3, 100.0),
+    "angle_A": (1e-3, 1.5), "I_max": (0.1, 1e4),
 }  # fmt: skip
 NON_NEGATIVE = ("d_S", "K_F")
 POSITIVE = tuple(k for k in RANGES if k not in (*NON_NEGATIVE, "E_mf"))
