@@ -132,12 +132,14 @@ METRICS: Final = (
     Metric(
         "actuator_bandwidth_stable",
         "rad/s",
-        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the loop stable",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the loop stable; "
+        "at the speeds of the sampled-data metrics only",
     ),
     Metric(
         "actuator_bandwidth_region",
         "rad/s",
-        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the poles in the region",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the poles in the "
+        "region; at the speeds of the sampled-data metrics only",
     ),
 )
 """Columns of the study table, in order."""

@@ -816,7 +816,7 @@ def speed_sweep(
         The machine; the built-in reference forage harvester when omitted.
     speeds
         Speed grid [m/s], ``(N,)``; :data:`DEFAULT_SPEEDS` (1–40 m/s, 0.1 m/s) when omitted.
-        At most 12 000 speeds (:data:`rwsteer._validate.STUDY_GRID`: the study and its
+        At most 10 000 speeds (:data:`rwsteer._validate.STUDY_GRID`: the study and its
         report then stay well below 800 MB of memory); a larger grid is refused before
         any work with a :class:`~rwsteer.errors.ParameterError` that gives the count,
         the estimated memory and a coarser step.
@@ -883,7 +883,8 @@ def speed_sweep(
         if any(d in STEER_BY_WIRE for d in run)
         else None
     )
-    servo = _actuator_directions(P, v) if sbw is not None else None
+    # the servo bandwidths are bisections: computed at the sampled-data speeds only
+    servo = _actuator_directions(P, v[sampled_idx]) if sbw is not None else None
     schedules: dict[str, DampingSchedule] = {}
     results: dict[str, DesignSweep] = {}
     for k, name in enumerate(run):
@@ -926,7 +927,10 @@ def speed_sweep(
         else:
             metrics.update(sampled)
         if K is not None and servo is not None:
-            bw_stable, bw_region = _actuator_bandwidths(P, v, K, region, servo)
+            bw_stable, bw_region = np.full(v.size, np.nan), np.full(v.size, np.nan)
+            bw_stable[sampled_idx], bw_region[sampled_idx] = _actuator_bandwidths(
+                P, v[sampled_idx], K[sampled_idx], region, servo
+            )
         else:
             bw_stable = bw_region = np.full(v.size, np.nan)
         metrics["actuator_bandwidth_stable"] = bw_stable
