@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import math
 import platform
@@ -52,10 +53,19 @@ PNG_DPI: Final = 80
 VECTOR_DPI: Final = 150
 """Resolution of the rasterised point layers (the pole clouds) in SVG and PDF."""
 
-FIGURE_COST: Final = MappingProxyType({"poles": 1.8, "metrics": 1.4, "steps": 1.3, "schedule": 0.2})
-"""Relative time of drawing and rendering each figure to one format (about seconds on the
-default study; the first figure also pays for importing matplotlib), for the progress
-fractions only."""
+FIGURE_COST: Final = MappingProxyType(
+    {
+        "poles": 0.85,
+        "metrics": 0.95,
+        "steps": 0.85,
+        "schedule": 0.2,
+        "weave_loops": 1.05,
+        "lane_changes": 0.35,
+    }
+)
+"""Relative time of drawing and rendering each figure to one format (seconds on the
+default study, measured after the drawing modules and fonts are loaded), for the
+progress fractions and for sharing the figures between processes."""
 
 WRITE_COST: Final = 0.3
 """Relative time of assembling the report and writing every file (same units as
@@ -163,11 +173,27 @@ def _figure_stems(result: SweepResult) -> list[tuple[str, str]]:
     ]
 
 
+def _load_drawing() -> None:
+    """Import the drawing modules and load the fonts by rendering a small labelled
+    figure, so that processes forked afterwards find them loaded."""
+    from .._io import figure_bytes
+    from .plotting import figure
+
+    fig, axes = figure(size=(2.0, 1.5))
+    axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="line")
+    axes[0, 0].set_xlabel("x [m]")
+    axes[0, 0].set_title("title")
+    axes[0, 0].legend(fontsize="small")
+    figure_bytes(fig, "png", dpi=PNG_DPI)
+
+
 def render_figures(
     result: SweepResult,
     formats: Sequence[str] | str = DEFAULT_FORMATS,
     *,
     progress: Progress | None = None,
+    jobs: int | None = None,
+    maneuvers: ManeuverStudy | None = None,
 ) -> dict[str, dict[str, bytes]]:
     """Draw every figure of the report once and render it to each requested format.
 
@@ -179,37 +205,69 @@ def render_figures(
         Formats to render (see :func:`check_formats`); PNGs at :data:`PNG_DPI`, the
         rasterised layers of SVG and PDF at :data:`VECTOR_DPI`.
     progress
-        Called as ``progress(stage, fraction)`` before each figure is drawn and after
-        each of its formats is rendered; the fractions grow from 0 and the last call is
-        ``("figures", 1.0)``.
+        Called as ``progress(stage, fraction)``; the fractions grow from 0 and the last
+        call is ``("figures", 1.0)``. In one process it is called before each figure is
+        drawn and after each of its formats is rendered; with several, once before the
+        drawing starts and once as each figure's formats are in.
+    jobs
+        Processes that draw (this one included, the others forked; see
+        :mod:`rwsteer._parallel`): an integer in [1, 64], or None for the CPUs this
+        process may use. The figures are the same bytes for any value.
+    maneuvers
+        A manoeuvre section (:func:`~rwsteer.studies.maneuver_study`) whose figures
+        (:data:`~rwsteer.studies.maneuver_report.MANEUVER_FIGURES`) are drawn too.
 
     Returns
     -------
     dict
-        Figure stem (``"poles"``, ``"metrics"``, ...) to a dict of format to bytes. The
-        schedule figure is left out when the result has no emulation design.
+        Figure stem (``"poles"``, ``"metrics"``, ...) to a dict of format to bytes, in
+        the order of :data:`FIGURES` (then the manoeuvre figures). The schedule figure
+        is left out when the result has no emulation design.
     """
+    from .._parallel import check_jobs, run_tasks
+    from .maneuver_report import MANEUVER_FIGURES
+
     fmts = check_formats(formats)
+    workers = check_jobs(jobs)
     report = progress or (lambda stage, fraction: None)
     if not fmts:
         report("figures", 1.0)
         return {}
-    stems = _figure_stems(result)
-    total = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * len(fmts)
+    specs: list[tuple[str, Callable[[], Any]]] = [
+        (stem, getattr(result, method)) for stem, method in _figure_stems(result)
+    ]
+    if maneuvers is not None:
+        specs += [(stem, getattr(maneuvers, method)) for stem, _, method in MANEUVER_FIGURES]
+    costs = [FIGURE_COST.get(stem, 1.0) * len(fmts) for stem, _ in specs]
+    total = sum(costs)
     done = 0.0
-    out: dict[str, dict[str, bytes]] = {}
-    for stem, method in stems:
-        report(f"drawing {stem}", done / total)
-        unit = FIGURE_COST.get(stem, 1.0)
 
-        def rendered(fmt: str, stem: str = stem, unit: float = unit) -> None:
+    def finished(i: int) -> None:
+        nonlocal done
+        done += costs[i]
+        report(f"rendered {specs[i][0]}", min(done / total, 1.0))
+
+    if workers > 1 and len(specs) > 1:
+        report("drawing figures", 0.0)
+        _load_drawing()  # once here rather than once in every forked process
+        tasks = [
+            functools.partial(render_figure, build, fmts, dpi=VECTOR_DPI, png_dpi=PNG_DPI)
+            for _, build in specs
+        ]
+        rendered = run_tasks(tasks, costs=costs, jobs=workers, done=finished)
+        report("figures", 1.0)
+        return {stem: by_format for (stem, _), by_format in zip(specs, rendered, strict=True)}
+    out: dict[str, dict[str, bytes]] = {}
+    for stem, build in specs:
+        report(f"drawing {stem}", done / total)
+        unit = costs[len(out)] / len(fmts)
+
+        def rendered_one(fmt: str, stem: str = stem, unit: float = unit) -> None:
             nonlocal done
             done += unit
             report(f"rendered {stem}.{fmt}", min(done / total, 1.0))
 
-        out[stem] = render_figure(
-            getattr(result, method), fmts, dpi=VECTOR_DPI, png_dpi=PNG_DPI, done=rendered
-        )
+        out[stem] = render_figure(build, fmts, dpi=VECTOR_DPI, png_dpi=PNG_DPI, done=rendered_one)
     report("figures", 1.0)
     return out
 
@@ -447,6 +505,7 @@ def write_study(
     progress: Progress | None = None,
     before_write: Callable[[], None] | None = None,
     maneuvers: ManeuverStudy | None = None,
+    jobs: int | None = None,
 ) -> list[str]:
     """Write the study folder: ``report.html``, the figure files, ``table.csv``,
     ``table.json``, ``summary.csv``, ``metadata.json`` (and, with ``maneuvers``, the
@@ -487,6 +546,9 @@ def write_study(
         Called once inside the staging folder before the first file is written.
     maneuvers
         The manoeuvre section (:func:`rwsteer.studies.maneuver_study`), or None.
+    jobs
+        Processes that draw the figures (see :func:`render_figures`); None uses the
+        CPUs this process may run on. The files are identical for any value.
 
     Returns
     -------
@@ -505,21 +567,23 @@ def write_study(
     fmts = check_formats(formats)
     report = progress or (lambda stage, fraction: None)
     # figures: [0, share); the files: [share, 1]
-    stems = _figure_stems(result)
+    from .maneuver_report import MANEUVER_FIGURES
+
+    mstems = {stem for stem, _, _ in MANEUVER_FIGURES} if maneuvers is not None else set()
+    stems = [stem for stem, _ in _figure_stems(result)] + sorted(mstems)
     md = metadata if metadata is not None else study_metadata(result)
     rendered = tuple(f for f in FIGURE_FORMATS if f in fmts or f == "png")
-    drawing = sum(FIGURE_COST.get(stem, 1.0) for stem, _ in stems) * len(rendered)
+    drawing = sum(FIGURE_COST.get(stem, 1.0) for stem in stems) * len(rendered)
     share = drawing / (drawing + WRITE_COST)
 
     def figure_progress(stage: str, fraction: float) -> None:
         report(stage, share * fraction)
 
-    figs = render_figures(result, rendered, progress=figure_progress)
-    mfigs = (
-        {}
-        if maneuvers is None
-        else maneuvers.render_figures(rendered, dpi=VECTOR_DPI, png_dpi=PNG_DPI)
+    everything = render_figures(
+        result, rendered, progress=figure_progress, jobs=jobs, maneuvers=maneuvers
     )
+    figs = {stem: by_format for stem, by_format in everything.items() if stem not in mstems}
+    mfigs = {stem: by_format for stem, by_format in everything.items() if stem in mstems}
     report("assembling the report", share)
     page = render_html(
         result, metadata=md, figures=figs, maneuvers=maneuvers, maneuver_figures=mfigs

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -57,7 +58,7 @@ def result() -> SweepResult:
 
 @pytest.fixture(scope="module")
 def figures(result: SweepResult) -> Figures:
-    return render_figures(result, FIGURE_FORMATS)
+    return render_figures(result, FIGURE_FORMATS, jobs=1)
 
 
 def stand_in(
@@ -388,7 +389,8 @@ def test_render_figures_renders_each_requested_format_once(
     for _, _, method in FIGURES:
         monkeypatch.setattr(SweepResult, method, build)
     calls: list[tuple[str, float]] = []
-    out = render_figures(result, "svg,png", progress=lambda s, f: calls.append((s, f)))
+    # in one process: the builders' side effects are visible here
+    out = render_figures(result, "svg,png", progress=lambda s, f: calls.append((s, f)), jobs=1)
     assert list(out) == [stem for stem, _, _ in FIGURES]
     assert all(list(by_format) == ["png", "svg"] for by_format in out.values())
     assert len(built) == len(FIGURES)  # each figure drawn once ...
@@ -419,6 +421,7 @@ def test_progress_moves_while_drawing_and_writing(
         tmp_path / "study",
         formats=("png", "svg"),
         progress=lambda stage, fraction: events.append((stage, fraction)),
+        jobs=1,  # the draws are recorded in this process
     )
     calls = [e for e in events if e[0] != "<draw>"]
     fractions = [f for _, f in calls]
@@ -640,3 +643,62 @@ def test_stale_staging_of_dead_run_is_removed_live_one_kept(
     finally:
         sleeper.kill()
         sleeper.wait()
+
+
+@pytest.mark.parametrize("jobs", [2, 3])
+def test_figures_drawn_in_forked_processes_are_the_same_bytes(
+    result: SweepResult, figures: Figures, jobs: int
+) -> None:
+    """Drawing on several processes changes no byte of any figure, in every format, and
+    keeps the figure order; the progress still ends at 1 and never goes back."""
+    calls: list[tuple[str, float]] = []
+    out = render_figures(
+        result, FIGURE_FORMATS, jobs=jobs, progress=lambda s, f: calls.append((s, f))
+    )
+    assert list(out) == list(figures)
+    for stem, by_format in figures.items():
+        assert list(out[stem]) == list(by_format)
+        for fmt, data in by_format.items():
+            assert out[stem][fmt] == data, f"{stem}.{fmt} differs with jobs={jobs}"
+    fractions = [f for _, f in calls]
+    assert fractions == sorted(fractions) and calls[-1] == ("figures", 1.0)
+    assert {s for s, _ in calls if s.startswith("rendered")} == {
+        f"rendered {stem}" for stem in figures
+    }
+
+
+def test_a_figure_failing_in_a_forked_process_is_drawn_again_here(
+    monkeypatch: pytest.MonkeyPatch, result: SweepResult, figures: Figures
+) -> None:
+    """A child that dies while drawing (here: killed by a signal) costs time, not the
+    figure: the parent draws it itself and gets the same bytes."""
+    parent = os.getpid()
+    real = SweepResult.plot_metrics
+
+    def dies_in_a_child(self: SweepResult) -> Any:
+        if os.getpid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(self)
+
+    monkeypatch.setattr(SweepResult, "plot_metrics", dies_in_a_child)
+    out = render_figures(result, ("png",), jobs=4)
+    assert {stem: f["png"] for stem, f in out.items()} == {
+        stem: f["png"] for stem, f in figures.items()
+    }
+
+
+def test_an_error_in_a_figure_is_raised_with_its_own_message(
+    monkeypatch: pytest.MonkeyPatch, result: SweepResult
+) -> None:
+    def broken(self: SweepResult) -> Any:
+        raise RuntimeError("the steps figure is broken")
+
+    monkeypatch.setattr(SweepResult, "plot_steps", broken)
+    with pytest.raises(RuntimeError, match="the steps figure is broken"):
+        render_figures(result, ("png",), jobs=2)
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 65, 1.5, True, "2"])
+def test_bad_jobs_are_refused(result: SweepResult, jobs: Any) -> None:
+    with pytest.raises(ParameterError, match=r"jobs = .* is not allowed; allowed: an integer"):
+        render_figures(result, ("png",), jobs=jobs)

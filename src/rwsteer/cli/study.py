@@ -57,6 +57,21 @@ def _default_out(vehicle: str) -> str:
     return out
 
 
+def _jobs(text: str) -> int:
+    """argparse type of ``--jobs``: an integer in [1, 64]."""
+    from rwsteer._parallel import check_jobs
+    from rwsteer.errors import ParameterError
+
+    try:
+        return check_jobs(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"jobs = {text!r} is not allowed; allowed: an integer in [1, 64]"
+        ) from None
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``rwsteer study``."""
     from rwsteer.studies import DESIGNS
@@ -117,6 +132,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="output folder (default results/<vehicle>-<UTC timestamp>)",
     )
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
+    p.add_argument(
+        "--jobs",
+        type=_jobs,
+        default=None,
+        metavar="N",
+        help="processes drawing the figures, 1 to 64 (default: the CPUs available; the "
+        "files are the same for any N)",
+    )
     p.add_argument(
         "--maneuvers",
         action="store_true",
@@ -180,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
         formats=formats,
         progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
         maneuvers=maneuvers,
+        jobs=args.jobs,
     )
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
     for s in result.summary():
