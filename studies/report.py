@@ -174,13 +174,15 @@ def _figure_stems(result: SweepResult) -> list[tuple[str, str]]:
 
 
 def _load_drawing() -> None:
-    """Import the drawing modules and load the fonts by rendering a small labelled
-    figure, so that processes forked afterwards find them loaded."""
+    """Import the drawing modules, load the fonts and build the mathtext parser (log
+    tick labels) by rendering a small labelled figure, so that processes forked
+    afterwards find them ready."""
     from .._io import figure_bytes
     from .plotting import figure
 
     fig, axes = figure(size=(2.0, 1.5))
-    axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="line")
+    axes[0, 0].plot([1.0, 2.0], [1.0, 100.0], label="line")
+    axes[0, 0].set_yscale("log")  # builds the mathtext parser of the log tick labels
     axes[0, 0].set_xlabel("x [m]")
     axes[0, 0].set_title("title")
     axes[0, 0].legend(fontsize="small")
