@@ -50,7 +50,9 @@ limits, with their arguments (outputs ``sat_*`` are ``|argument| / limit``):
 The columns have no limits (their steering is mechanical).
 
 :func:`integrate` integrates any such model (with the caller's extra states, e.g. a
-driver) with CVODES (:func:`casadi.integrator`) on an output grid.
+driver) with CVODES (:func:`casadi.integrator`) on an output grid; :class:`BlockIntegrator`
+builds the integrator once for a short block of output times and restarts it from any
+state and start time (a sampled controller changing its gain between blocks).
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ __all__ = [
     "SATURATION_KNEE",
     "STEERINGS",
     "ActuatorModel",
+    "BlockIntegrator",
     "ClosedLoopModel",
     "HandInput",
     "SimulationError",
@@ -477,6 +480,97 @@ def integrate(
     if not np.all(np.isfinite(out)):
         raise SimulationError("the simulation produced non-finite states: the closed loop diverged")
     return out
+
+
+class BlockIntegrator:
+    """CVODES over one block of output times, built once and restarted from any state.
+
+    ``ẋ = ode(x, t; parameters)`` integrated from ``(t₀, x₀)`` to ``t₀ + offsets``: the
+    integrator is built for the block ``[0, offsets[-1]]`` with the start time ``t₀`` as
+    an extra parameter (``ode`` is evaluated at ``t₀ + s``), so a loop over blocks pays
+    the construction once. Use it where the parameters change between blocks (a gain
+    recomputed by an adaptive controller); :func:`integrate` for one run.
+
+    Parameters
+    ----------
+    x, ode, parameters, time
+        As for :func:`integrate`.
+    offsets
+        Increasing output offsets ``> 0`` [s] from the block's start, ``(m,)``.
+    rtol, atol, max_steps
+        As for :func:`integrate` (the step limit per output interval).
+    """
+
+    def __init__(
+        self,
+        x: ca.SX,
+        ode: ca.SX,
+        parameters: ca.SX,
+        time: ca.SX,
+        offsets: ArrayLike,
+        *,
+        rtol: float = 1e-10,
+        atol: float = 1e-12,
+        max_steps: int = 500_000,
+    ) -> None:
+        s = np.asarray(offsets, dtype=float).reshape(-1)
+        if s.size < 1 or not s[0] > 0.0 or not np.all(np.diff(s) > 0) or not np.all(np.isfinite(s)):
+            raise ParameterError("offsets must hold at least one increasing finite time > 0 [s]")
+        start = ca.SX.sym("block_start")
+        dae = {
+            "x": x,
+            "p": ca.vertcat(parameters, start),
+            "t": time,
+            "ode": ca.substitute(ode, time, time + start),
+        }
+        opts = {
+            "abstol": atol,
+            "reltol": rtol,
+            "max_num_steps": max_steps,
+            "show_eval_warnings": False,
+            "error_on_fail": True,
+        }
+        try:
+            self._F = ca.integrator("closed_loop_block", "cvodes", dae, 0.0, s.tolist(), opts)
+        except RuntimeError as exc:  # pragma: no cover - a malformed model is a bug
+            raise SimulationError(f"could not build the integrator: {_first_line(exc)}") from None
+        self._n = int(x.numel())
+        self._q = int(parameters.numel())
+        self.offsets = s
+
+    def __call__(self, x0: ArrayLike, values: ArrayLike, start: float) -> FloatArray:
+        """The states at ``start + offsets``, ``(m, n)``, from ``x0`` at ``start``.
+
+        Raises
+        ------
+        SimulationError
+            CVODES failed or the states are not finite.
+        """
+        F = self._F
+        x = np.asarray(x0, dtype=float).reshape(-1)
+        p = np.concatenate([np.asarray(values, dtype=float).reshape(-1), [float(start)]])
+        if x.size != self._n or p.size != self._q + 1:
+            raise ParameterError(
+                f"x0 has {x.size} entries and values {p.size - 1}; allowed: {self._n} and {self._q}"
+            )
+        args: list[Any] = []
+        for k in range(F.n_in()):
+            name = F.name_in(k)
+            args.append(x if name == "x0" else p if name == "p" else np.zeros(F.size_in(k)))
+        try:
+            xf = evaluate_dense(F, args)[F.index_out("xf")]
+        except RuntimeError as exc:
+            raise SimulationError(
+                f"the integrator (CVODES) failed after t = {start:.6g} s: {_first_line(exc)}; "
+                "the closed loop may diverge (an unstable design, actuator or speed)"
+            ) from None
+        out = np.asarray(xf, dtype=float).T
+        if not np.all(np.isfinite(out)):
+            raise SimulationError(
+                f"the simulation produced non-finite states after t = {start:.6g} s: the "
+                "closed loop diverged"
+            )
+        return out
 
 
 def _first_line(exc: BaseException) -> str:

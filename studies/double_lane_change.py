@@ -62,13 +62,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
 from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
+from ..design.identification import IdentificationSettings
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.closed_loop import SATURATION_KNEE
 from ..models.linear import linearize
 from ..models.parameters import GRAVITY, ParameterError, Parameters
 from ..models.symbolic import rear_steer_sign
 from .catalog import FigureFormat, Metric
-from .maneuvers import MachineSetup, Signals, machine_setup, simulate
+from .maneuvers import (
+    IDENTIFICATION_SIGNALS,
+    MachineSetup,
+    Signals,
+    identification_summary,
+    machine_setup,
+    simulate,
+)
 
 __all__ = [
     "ISO_3888_1_LENGTHS",
@@ -284,6 +292,12 @@ class LaneChangeResult:
         """One JSON-ready row: design, speed and the metrics."""
         return {"design": self.setup.design, "speed": self.setup.speed, **self.metrics}
 
+    @property
+    def identification(self) -> dict[str, Any] | None:
+        """The estimator's result of an adaptive design
+        (:func:`rwsteer.studies.maneuvers.identification_summary`); None for a fixed gain."""
+        return identification_summary(self.setup, self.signals)
+
     def to_json(self) -> dict[str, Any]:
         """The document of ``rwsteer maneuver lane-change --json`` and ``lane_change.json``."""
         names = [n for n in self._series_names() if n in self.signals]
@@ -297,6 +311,7 @@ class LaneChangeResult:
             "units": {m.name: m.unit for m in LANE_CHANGE_METRICS},
             "saturation": dict(self.saturation),
             "end": self.end,
+            "identification": self.identification,
             "series": {
                 "t": self.signals.t.tolist(),
                 **{n: self.signals[n].tolist() for n in names},
@@ -312,6 +327,7 @@ class LaneChangeResult:
             "sat_current",
             "sat_angle",
             "sat_rate",
+            *IDENTIFICATION_SIGNALS,
         )
 
     def plot(self) -> Any:
@@ -440,6 +456,8 @@ def lane_change(
     inductance: bool = True,
     convention: str = "iso",
     region: PoleRegion = DEFAULT_REGION,
+    tyre_scale: float = 1.0,
+    identification: IdentificationSettings | None = None,
 ) -> LaneChangeResult:
     """Drive the double lane change with one design on the nonlinear machine.
 
@@ -455,8 +473,12 @@ def lane_change(
         The path (:class:`LaneChangePath`, ISO 3888-1 sized for the machine by default).
     driver
         The driver model (:class:`PreviewDriver` defaults when None).
-    tyre, actuator, inductance, convention, region
-        As for :func:`rwsteer.studies.weave.weave_test`.
+    tyre, actuator, inductance, convention, region, tyre_scale
+        As for :func:`rwsteer.studies.weave.weave_test`; the driver's internal model
+        keeps the nominal stiffnesses (the driver has not learnt the new tyres).
+    identification
+        Make the steer-by-wire design adaptive (:mod:`rwsteer.studies.maneuvers`); the
+        estimator samples every :data:`SAMPLE_TIME`.
 
     Returns
     -------
@@ -482,6 +504,8 @@ def lane_change(
         inductance=inductance,
         convention=convention,
         region=region,
+        tyre_scale=tyre_scale,
+        identification=identification,
     )
     v = setup.speed
     eta, weights, k_state = _internal_model(setup, drv.preview_time)

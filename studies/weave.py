@@ -32,6 +32,7 @@ Re(T/G)``, ``torque_gradient_01g = torque_gradient_0g`` and ``torque_deadband = 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,12 +44,20 @@ from numpy.typing import NDArray
 
 from .. import _validate
 from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
+from ..design.identification import IdentificationSettings
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..errors import SimulationError
 from ..models._casadi_call import evaluate_dense
 from ..models.parameters import GRAVITY, ParameterError, Parameters
 from .catalog import WEAVE_AMPLITUDE, WEAVE_FREQUENCY, FigureFormat, Metric
-from .maneuvers import MachineSetup, Signals, machine_setup, simulate
+from .maneuvers import (
+    IDENTIFICATION_SIGNALS,
+    MachineSetup,
+    Signals,
+    identification_summary,
+    machine_setup,
+    simulate,
+)
 
 __all__ = [
     "WEAVE_METRICS",
@@ -131,6 +140,13 @@ class WeaveResult:
         k = slice(first, last)
         return {n: self.signals[n][k] for n in ("theta", "a_y", "tau_D")} | {"t": t[k]}
 
+    @property
+    def identification(self) -> dict[str, Any] | None:
+        """The estimator's result of an adaptive design
+        (:func:`rwsteer.studies.maneuvers.identification_summary`, its ``window_change``
+        over the measured period); None for a fixed gain."""
+        return identification_summary(self.setup, self.signals, self.window)
+
     def summary(self) -> dict[str, Any]:
         """One JSON-ready row: design, speed, amplitudes and the metrics."""
         return {
@@ -144,7 +160,9 @@ class WeaveResult:
 
     def to_json(self) -> dict[str, Any]:
         """The document of ``rwsteer maneuver weave --json`` and ``weave.json``."""
-        names = [n for n in (*WEAVE_SIGNALS, "u", "i") if n in self.signals]
+        names = [
+            n for n in (*WEAVE_SIGNALS, "u", "i", *IDENTIFICATION_SIGNALS) if n in self.signals
+        ]
         return {
             "maneuver": "weave",
             "parameters": self.setup.params.as_dict(),
@@ -157,6 +175,7 @@ class WeaveResult:
             "metrics": dict(self.metrics),
             "units": {m.name: m.unit for m in WEAVE_METRICS},
             "window": {"start": self.window[0], "end": self.window[1]},
+            "identification": self.identification,
             "series": {
                 "t": self.signals.t.tolist(),
                 **{n: self.signals[n].tolist() for n in names},
@@ -292,6 +311,8 @@ def weave_test(
     region: PoleRegion = DEFAULT_REGION,
     samples_per_period: int = 200,
     tolerance: float = 1e-5,
+    tyre_scale: float = 1.0,
+    identification: IdentificationSettings | None = None,
 ) -> WeaveResult:
     """Run the weave test of one design on the nonlinear machine.
 
@@ -322,6 +343,15 @@ def weave_test(
         and Hermite interpolation between samples.
     tolerance
         Relative tolerance of the reached peak ``a_y`` on ``amplitude``.
+    tyre_scale
+        Factor on the simulated machine's ``C_F`` and ``C_R`` (a tyre change the
+        design does not know of).
+    identification
+        Make the steer-by-wire design adaptive (:mod:`rwsteer.studies.maneuvers`): the
+        estimator samples at the output rate (``samples_per_period`` per period). The
+        amplitude search runs with the fixed gain — with the angle imposed, the chassis
+        and so ``a_y`` do not depend on the motor — and the adaptive simulation once at
+        the amplitude found (its peak is checked again).
 
     Returns
     -------
@@ -359,7 +389,12 @@ def weave_test(
         inductance=inductance,
         convention=convention,
         region=region,
+        tyre_scale=tyre_scale,
+        identification=identification,
     )
+    adaptive = setup
+    if identification is not None:
+        setup = dataclasses.replace(setup, identification=None)
     omega = 2.0 * math.pi * f_hz
     period = 1.0 / f_hz
     G, decay = _linear_response(setup, omega)
@@ -406,6 +441,15 @@ def weave_test(
         )
     if sig is None:  # pragma: no cover - the loop runs at least once
         raise RuntimeError("internal error: no simulation")
+    if adaptive is not setup:
+        sig = _simulate_weave(adaptive, theta0, omega, grid)
+        again = _last_peak(sig, period)
+        if not abs(again / goal - 1.0) <= tol:  # the chassis does not see the motor
+            raise SimulationError(
+                f"the adaptive weave peaks at {again / GRAVITY:.6g} g, not {target:g} g: the "
+                "lateral acceleration depends on the gain (an internal inconsistency)"
+            )
+        setup = adaptive
     metrics, window = _metrics(sig, theta0, omega, period, grid[-1])
     return WeaveResult(
         setup=setup,
@@ -438,7 +482,7 @@ def _simulate_weave(setup: MachineSetup, theta0: float, omega: float, grid: Floa
     t = ca.SX.sym("t")
     a, w = ca.SX.sym("theta_0"), ca.SX.sym("omega")
     inputs = ca.vertcat(a * ca.sin(w * t), a * w * ca.cos(w * t), -a * w * w * ca.sin(w * t))
-    names = [n for n in (*WEAVE_SIGNALS, "u", "i") if n in model.outputs]
+    names = [n for n in (*WEAVE_SIGNALS, "u", "i") if n in model.outputs]  # + estimates
     return simulate(
         setup,
         model,

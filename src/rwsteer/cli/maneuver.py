@@ -58,6 +58,20 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="rear actuator of the steer-by-wire machine: servo (the [actuator] parameters, "
         "default) or ideal",
     )
+    p.add_argument(
+        "--tyre-scale",
+        type=positive_float,
+        default=1.0,
+        metavar="S",
+        help="multiply the simulated machine's C_F and C_R by S after the design: a tyre "
+        "change the controller does not know of (default 1)",
+    )
+    p.add_argument(
+        "--identify",
+        action="store_true",
+        help="adaptive design (steer-by-wire only): identify C_F and C_R by recursive "
+        "least squares during the manoeuvre and recompute the gain with them",
+    )
     add_region_arg(p, help="pole region of the designs that design for one (default region)")
     add_convention_arg(p)
     add_vehicle_args(p)
@@ -146,6 +160,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _identification(args: argparse.Namespace) -> Any:
+    from rwsteer.design.identification import IdentificationSettings
+
+    return IdentificationSettings() if args.identify else None
+
+
 def _run_weave(args: argparse.Namespace, params: Any, region: Any) -> Any:
     from rwsteer.studies.weave import weave_test
 
@@ -159,6 +179,8 @@ def _run_weave(args: argparse.Namespace, params: Any, region: Any) -> Any:
         actuator=args.actuator,
         convention=args.convention,
         region=region,
+        tyre_scale=args.tyre_scale,
+        identification=_identification(args),
     )
 
 
@@ -175,6 +197,8 @@ def _run_lane_change(args: argparse.Namespace, params: Any, region: Any) -> Any:
         actuator=args.actuator,
         convention=args.convention,
         region=region,
+        tyre_scale=args.tyre_scale,
+        identification=_identification(args),
     )
 
 
@@ -184,8 +208,12 @@ def _print_metrics(result: Any) -> None:
 
     s = result.setup
     where = f"{s.design} at {s.speed:g} m/s, {s.tyre} tyres"
+    if s.tyre_scale != 1.0:
+        where += f" (C_F, C_R x{s.tyre_scale:g})"
     if s.steering == "sbw":
         where += f", {s.actuator} rear actuator"
+    if s.identification is not None:
+        where += ", identification on"
     specs: tuple[Metric, ...]
     if isinstance(result, LaneChangeResult):
         specs = LANE_CHANGE_METRICS
@@ -207,3 +235,19 @@ def _print_metrics(result: Any) -> None:
     if isinstance(result, LaneChangeResult) and result.saturation:
         parts = ", ".join(f"{k} {v:.3g} s" for k, v in result.saturation.items())
         print(f"  time beyond each limit's linear range: {parts}")
+    ident = result.identification
+    if ident is not None:
+        from rwsteer.studies.maneuvers import CONVERGENCE_BAND
+
+        conv = ident["convergence_time"]
+        when = (
+            f"within {100 * CONVERGENCE_BAND:g} % after {conv:.3g} s"
+            if conv is not None
+            else f"not within {100 * CONVERGENCE_BAND:g} % at the end"
+        )
+        print(
+            f"  identified C_F {ident['C_F_hat']:.6g} N/rad ({ident['error_F']:+.2f} %), "
+            f"C_R {ident['C_R_hat']:.6g} N/rad ({ident['error_R']:+.2f} %) against the "
+            f"machine's {ident['C_F']:.6g} and {ident['C_R']:.6g}; {when}; gain recomputed "
+            f"{ident['gain_updates']} times"
+        )
