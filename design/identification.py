@@ -87,6 +87,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
 from ..models.parameters import ParameterError, Parameters, validate_speed
+from ..models.symbolic import check_convention
 from .methods import Method, check_method, design
 from .regions import DEFAULT_REGION, PoleRegion
 
@@ -689,8 +690,7 @@ def identified_gain(
     m = check_method(method)
     P = _validate.instance("params", params, Parameters)
     v = validate_speed(speed)
+    conv = check_convention(convention)
     P_hat = P.replace(C_F=C_F_hat, C_R=C_R_hat)
-    K: FloatArray = np.array(
-        design(m, P_hat, [v], region=region, convention=convention).K[0], dtype=float
-    )
+    K: FloatArray = np.array(design(m, P_hat, [v], region=region, convention=conv).K[0])
     return K

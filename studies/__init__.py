@@ -26,6 +26,7 @@ from .double_lane_change import (
 from .fig2 import Fig2Result, fig2_study
 from .fig4 import Fig4Result, fig4_study
 from .fig5 import Fig5Result, fig5_study
+from .identification_report import IdentificationStudy, identification_study
 from .maneuver_report import ManeuverStudy, maneuver_study
 from .maneuvers import MANEUVER_DESIGNS, MachineSetup, machine_setup
 from .report import (
@@ -63,6 +64,7 @@ __all__ = [
     "Fig2Result",
     "Fig4Result",
     "Fig5Result",
+    "IdentificationStudy",
     "LaneChangePath",
     "LaneChangeResult",
     "MachineSetup",
@@ -76,6 +78,7 @@ __all__ = [
     "fig2_study",
     "fig4_study",
     "fig5_study",
+    "identification_study",
     "lane_change",
     "machine_setup",
     "maneuver_study",

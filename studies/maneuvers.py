@@ -91,8 +91,8 @@ IDENTIFICATION_SIGNALS: Final = ("C_F_hat", "C_R_hat", "identification_used")
 """Signals an adaptive simulation adds: the estimates after each sample [N/rad] and
 whether the sample updated them (1.0) or was skipped by a guard (0.0)."""
 
-CONVERGENCE_BAND: Final = 0.02
-"""Relative band of the reported convergence time: both estimates within 2 % of the
+CONVERGENCE_BAND: Final = 0.05
+"""Relative band of the reported convergence time: both estimates within 5 % of the
 simulated machine's (small-slip) stiffnesses from then on."""
 
 

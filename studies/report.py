@@ -22,6 +22,7 @@ from ..models.parameters import ParameterError, parameter_specs
 from .catalog import DEFAULT_FORMATS, FIGURE_FORMATS, FigureFormat
 
 if TYPE_CHECKING:
+    from .identification_report import IdentificationStudy
     from .maneuver_report import ManeuverStudy
     from .sweep import SweepResult
 
@@ -196,6 +197,7 @@ def render_figures(
     progress: Progress | None = None,
     jobs: int | None = None,
     maneuvers: ManeuverStudy | None = None,
+    identification: IdentificationStudy | None = None,
 ) -> dict[str, dict[str, bytes]]:
     """Draw every figure of the report once and render it to each requested format.
 
@@ -218,15 +220,21 @@ def render_figures(
     maneuvers
         A manoeuvre section (:func:`~rwsteer.studies.maneuver_study`) whose figures
         (:data:`~rwsteer.studies.maneuver_report.MANEUVER_FIGURES`) are drawn too.
+    identification
+        An identification section (:func:`~rwsteer.studies.identification_study`) whose
+        figures (:data:`~rwsteer.studies.identification_report.IDENTIFICATION_FIGURES`)
+        are drawn too.
 
     Returns
     -------
     dict
         Figure stem (``"poles"``, ``"metrics"``, ...) to a dict of format to bytes, in
-        the order of :data:`FIGURES` (then the manoeuvre figures). The schedule figure
+        the order of :data:`FIGURES` (then the manoeuvre and the identification
+        figures). The schedule figure
         is left out when the result has no emulation design.
     """
     from .._parallel import check_jobs, run_tasks
+    from .identification_report import IDENTIFICATION_FIGURES
     from .maneuver_report import MANEUVER_FIGURES
 
     fmts = check_formats(formats)
@@ -240,6 +248,10 @@ def render_figures(
     ]
     if maneuvers is not None:
         specs += [(stem, getattr(maneuvers, method)) for stem, _, method in MANEUVER_FIGURES]
+    if identification is not None:
+        specs += [
+            (stem, getattr(identification, method)) for stem, _, method in IDENTIFICATION_FIGURES
+        ]
     costs = [FIGURE_COST.get(stem, 1.0) * len(fmts) for stem, _ in specs]
     total = sum(costs)
     done = 0.0
@@ -367,6 +379,8 @@ def render_html(
     figures: Mapping[str, Mapping[str, bytes]] | None = None,
     maneuvers: ManeuverStudy | None = None,
     maneuver_figures: Mapping[str, Mapping[str, bytes]] | None = None,
+    identification: IdentificationStudy | None = None,
+    identification_figures: Mapping[str, Mapping[str, bytes]] | None = None,
 ) -> str:
     """The report as one HTML string with the figures embedded (no external files).
 
@@ -478,6 +492,13 @@ def render_html(
             else maneuver_figures
         )
         parts.append(maneuvers.html_section(mfigs))
+    if identification is not None:
+        ifigs = (
+            identification.render_figures(("png",), dpi=VECTOR_DPI, png_dpi=PNG_DPI)
+            if identification_figures is None
+            else identification_figures
+        )
+        parts.append(identification.html_section(ifigs))
     parts.append("<h2>Machine parameters</h2>")
     values = P.as_dict()
     parts.append(
@@ -508,11 +529,15 @@ def write_study(
     before_write: Callable[[], None] | None = None,
     maneuvers: ManeuverStudy | None = None,
     jobs: int | None = None,
+    identification: IdentificationStudy | None = None,
 ) -> list[str]:
     """Write the study folder: ``report.html``, the figure files, ``table.csv``,
     ``table.json``, ``summary.csv``, ``metadata.json`` (and, with ``maneuvers``, the
     manoeuvre section's ``weave_loops`` and ``lane_changes`` figures,
-    ``maneuvers_weave.csv``, ``maneuvers_lane_change.csv`` and ``maneuvers.json``).
+    ``maneuvers_weave.csv``, ``maneuvers_lane_change.csv`` and ``maneuvers.json``; with
+    ``identification``, the figures ``identification_feel`` and
+    ``identification_convergence``, ``identification_feel.csv``,
+    ``identification_convergence.csv`` and ``identification.json``).
 
     Everything is rendered in memory first, then written into a hidden staging folder
     which is renamed into place at the end (see :func:`rwsteer._io.staged_output_dir`):
@@ -551,6 +576,9 @@ def write_study(
     jobs
         Processes that draw the figures (see :func:`render_figures`); None uses the
         CPUs this process may run on. The files are identical for any value.
+    identification
+        The identification section (:func:`rwsteer.studies.identification_study`), or
+        None.
 
     Returns
     -------
@@ -569,10 +597,14 @@ def write_study(
     fmts = check_formats(formats)
     report = progress or (lambda stage, fraction: None)
     # figures: [0, share); the files: [share, 1]
+    from .identification_report import IDENTIFICATION_FIGURES
     from .maneuver_report import MANEUVER_FIGURES
 
     mstems = {stem for stem, _, _ in MANEUVER_FIGURES} if maneuvers is not None else set()
-    stems = [stem for stem, _ in _figure_stems(result)] + sorted(mstems)
+    istems = (
+        {stem for stem, _, _ in IDENTIFICATION_FIGURES} if identification is not None else set()
+    )
+    stems = [stem for stem, _ in _figure_stems(result)] + sorted(mstems) + sorted(istems)
     md = metadata if metadata is not None else study_metadata(result)
     rendered = tuple(f for f in FIGURE_FORMATS if f in fmts or f == "png")
     drawing = sum(FIGURE_COST.get(stem, 1.0) for stem in stems) * len(rendered)
@@ -582,13 +614,25 @@ def write_study(
         report(stage, share * fraction)
 
     everything = render_figures(
-        result, rendered, progress=figure_progress, jobs=jobs, maneuvers=maneuvers
+        result,
+        rendered,
+        progress=figure_progress,
+        jobs=jobs,
+        maneuvers=maneuvers,
+        identification=identification,
     )
-    figs = {stem: by_format for stem, by_format in everything.items() if stem not in mstems}
+    figs = {s: f for s, f in everything.items() if s not in mstems and s not in istems}
     mfigs = {stem: by_format for stem, by_format in everything.items() if stem in mstems}
+    ifigs = {stem: by_format for stem, by_format in everything.items() if stem in istems}
     report("assembling the report", share)
     page = render_html(
-        result, metadata=md, figures=figs, maneuvers=maneuvers, maneuver_figures=mfigs
+        result,
+        metadata=md,
+        figures=figs,
+        maneuvers=maneuvers,
+        maneuver_figures=mfigs,
+        identification=identification,
+        identification_figures=ifigs,
     )
     rows = result.rows()
     header = ["design", "speed", "damping"] + [m.name for m in METRICS]
@@ -598,7 +642,7 @@ def write_study(
         if before_write is not None:
             before_write()
         report("writing figures", share + step)
-        for stem, by_format in {**figs, **mfigs}.items():
+        for stem, by_format in {**figs, **mfigs, **ifigs}.items():
             for fmt in fmts:
                 write_bytes(stage / f"{stem}.{fmt}", by_format[fmt])
         report("writing tables", share + 2 * step)
@@ -621,6 +665,8 @@ def write_study(
         write_json(stage / "metadata.json", md)
         if maneuvers is not None:
             _write_maneuver_tables(stage, maneuvers)
+        if identification is not None:
+            identification.write_tables(stage)
         report("writing report.html", share + 3 * step)
         write_text(stage / "report.html", page)
         names = sorted(p.name for p in stage.iterdir())

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import IO, Final
 
 from ._args import (
+    CliError,
     add_region_arg,
     add_vehicle_args,
     params_from_args,
@@ -146,6 +147,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="add the manoeuvre section: weave tests at 5, 11, 20 m/s and a double lane "
         "change at 11 m/s of every design on the nonlinear machine (about 10 s more)",
     )
+    p.add_argument(
+        "--identification",
+        action="store_true",
+        help="add the identification section: weaves of the emulation designs among "
+        "--designs at 5, 11, 20 m/s after a +-30 %% tyre change with cornering-stiffness "
+        "identification off and on, and adaptive lane changes at 11 m/s (about 35 s "
+        "more with all three)",
+    )
+
+
+def _design_names(designs: str) -> tuple[str, ...]:
+    """The names in ``--designs`` (checked by the study itself)."""
+    return tuple(d.strip() for d in designs.split(",") if d.strip())
 
 
 def run(args: argparse.Namespace) -> int:
@@ -169,6 +183,16 @@ def run(args: argparse.Namespace) -> int:
     formats = check_formats(args.formats)
     out = args.out or _default_out(args.vehicle)
     check_output_dir(out, force=args.force)  # before any work
+    adaptive: tuple[str, ...] = ()
+    if args.identification:
+        from rwsteer.studies.identification_report import IDENTIFICATION_DESIGNS
+
+        adaptive = tuple(d for d in IDENTIFICATION_DESIGNS if d in _design_names(args.designs))
+        if not adaptive:
+            raise CliError(
+                f"--identification needs an emulation design in --designs; allowed: "
+                f"{', '.join(IDENTIFICATION_DESIGNS)}"
+            )
     bar = ProgressBar()
     result = speed_sweep(
         params,
@@ -192,6 +216,16 @@ def run(args: argparse.Namespace) -> int:
             region=region,
             progress=lambda s, f: bar(s, COMPUTE_SHARE * (0.9 + 0.1 * f)),
         )
+    identification = None
+    if args.identification:
+        from rwsteer.studies import identification_study
+
+        identification = identification_study(
+            params,
+            adaptive,
+            region=region,
+            progress=lambda s, f: bar(s, COMPUTE_SHARE * (0.9 + 0.1 * f)),
+        )
     md = study_metadata(
         result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
     )
@@ -204,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
         progress=lambda s, f: bar(s, COMPUTE_SHARE + (1.0 - COMPUTE_SHARE) * f),
         maneuvers=maneuvers,
         jobs=args.jobs,
+        identification=identification,
     )
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
     for s in result.summary():
