@@ -171,7 +171,12 @@ class IdentificationStudy:
 
     def feel_rows(self) -> list[dict[str, Any]]:
         """One row per design, speed, tyre factor and identification off/on: the
-        :data:`FEEL_COLUMNS` (None where undefined or failed) and ``failure``."""
+        :data:`FEEL_COLUMNS` (None where undefined or failed) and ``failure``.
+
+        ``C_F_hat`` and ``C_R_hat`` are the stiffnesses of the gain in use at the end
+        (the nominal ones without identification; with it the estimates when the gain
+        was last recomputed, within ``gain_tolerance`` of the final estimates of
+        :meth:`convergence_rows`)."""
         rows = []
         for v in self.speeds:
             for scale in self.scales:
@@ -205,8 +210,9 @@ class IdentificationStudy:
                             info = res.identification
                             if info is None:
                                 row["C_F_hat"], row["C_R_hat"] = self.params.C_F, self.params.C_R
-                            else:
-                                row["C_F_hat"], row["C_R_hat"] = info["C_F_hat"], info["C_R_hat"]
+                            else:  # the stiffnesses of the gain in use at the end
+                                row["C_F_hat"] = float(res.signals["gain_C_F_hat"][-1])
+                                row["C_R_hat"] = float(res.signals["gain_C_R_hat"][-1])
                                 row["convergence_time"] = info["convergence_time"]
                         row["failure"] = failure
                         rows.append(row)

@@ -17,6 +17,7 @@ import pytest
 from rwsteer.cli import main
 from rwsteer.studies import DESIGNS
 from rwsteer.studies.double_lane_change import LANE_CHANGE_METRICS
+from rwsteer.studies.identification_report import IDENTIFICATION_FIGURES
 from rwsteer.studies.maneuver_report import MANEUVER_FIGURES
 from rwsteer.studies.weave import WEAVE_METRICS
 
@@ -79,6 +80,28 @@ def test_lane_change_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     assert len({len(v) for v in doc["series"].values()}) == 1
 
 
+def test_identify_prints_and_reports_the_estimates(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["maneuver", "weave", "--design", "emulation", "--speed", "11", "--tyre-scale", "0.7"]
+    code, out, err = run(capsys, *argv, "--identify")
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    assert "(C_F, C_R x0.7)" in lines[0] and "identification on" in lines[0]
+    assert lines[-1].startswith("  identified C_F ") and "gain recomputed" in lines[-1]
+    code, out, _ = run(capsys, *argv, "--identify", "--json")
+    doc = json.loads(out)
+    assert doc["setup"]["tyre_scale"] == 0.7
+    assert doc["setup"]["identification"]["memory"] == 10.0
+    ident = doc["identification"]
+    assert ident["C_F"] == pytest.approx(0.7 * 400000.0, rel=1e-15)  # the scaled machine's
+    assert abs(ident["error_F"]) < 1.0 and abs(ident["error_R"]) < 1.0  # % (magic, 0.1 g)
+    assert {"C_F_hat", "C_R_hat", "identification_used"} <= set(doc["series"])
+    assert len({len(v) for v in doc["series"].values()}) == 1
+    code, out, _ = run(capsys, *argv, "--json")
+    doc = json.loads(out)
+    assert doc["identification"] is None and "C_F_hat" not in doc["series"]
+    assert doc["setup"]["identification"] is None
+
+
 def test_out_writes_every_file_and_refuses_a_busy_folder(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -137,6 +160,19 @@ def test_a_failed_simulation_leaves_no_output(
         (["lane-change", "--design", "lqr", "--speed", "11", "--preview", "-2"], "'-2' must be"),
         (["lane-change", "--design", "lqr", "--speed", "11", "--preview", "1e-4"], "too short"),
         (["spin", "--design", "lqr"], "invalid choice: 'spin'"),
+        (
+            ["weave", "--design", "fws-column", "--speed", "11", "--identify"],
+            "identification does not apply to design 'fws-column'",
+        ),
+        (
+            ["lane-change", "--design", "rws-column", "--speed", "11", "--identify"],
+            "identification does not apply to design 'rws-column'",
+        ),
+        (["weave", "--design", "lqr", "--speed", "11", "--tyre-scale", "0"], "'0' must be"),
+        (
+            ["weave", "--design", "lqr", "--speed", "11", "--tyre-scale", "1e9"],
+            "tyre_scale = 1000000000.0 is not allowed: parameter C_F",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_status_2(
@@ -145,6 +181,28 @@ def test_bad_input_is_one_line_and_status_2(
     code, out, err = run(capsys, "maneuver", *argv)
     assert code == 2 and out == ""
     assert words in one_error_line(err)
+
+
+@pytest.mark.slow
+def test_study_with_identification_writes_the_section(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "study"
+    code, _, _ = run(
+        capsys, "study", "--speeds", "5:20:5", "--designs", "fws-column,feel-emulation",
+        "--identification", "--out", str(out),
+    )  # fmt: skip
+    assert code == 0
+    files = {p.name for p in out.iterdir()}
+    extra = {"identification.json", "identification_feel.csv", "identification_convergence.csv"}
+    extra |= {f"{stem}.png" for stem, _, _ in IDENTIFICATION_FIGURES}
+    assert extra <= files
+    doc = json.loads((out / "identification.json").read_text(encoding="utf-8"))
+    rows = doc["feel"]["rows"]
+    # the emulation designs among --designs, 3 speeds, 3 tyre factors, off and on
+    assert {r["design"] for r in rows} == {"feel-emulation"} and len(rows) == 3 * 3 * 2
+    assert all(r["failure"] is None for r in rows)
+    assert "Cornering-stiffness identification" in (out / "report.html").read_text("utf-8")
 
 
 def test_study_with_maneuvers_writes_the_section(
