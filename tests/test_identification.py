@@ -399,6 +399,21 @@ def test_magic_formula_tyres_give_the_small_slip_stiffness_at_small_amplitude() 
     assert -1.5 < large["error_F"] < 0.0 and -1.5 < large["error_R"] < 0.0
 
 
+def test_large_steer_angles_keep_the_exact_kinematics() -> None:
+    """At 5 m/s and 0.1 g the machine's sideslip reaches 4.6° and the rear wheels 8.5°:
+    the small-angle difference of the slip angles, ``δ_R + l r / v``, would bias Ĉ_F by
+    about +5 %; the tan form leaves the finite-angle geometry's second order."""
+    res = weave_test(
+        "emulation", REF, 5.0, amplitude=0.1, tyre="linear", tyre_scale=0.8,
+        identification=DEFAULT,
+    )  # fmt: skip
+    info = res.identification
+    assert info is not None
+    # what is left: α² tan δ_R (0.03² · 0.15 ≈ 1.4e-4 rad against α ≈ 0.03) and the
+    # sec³ factor applied to filtered forces: measured 0.3 %, bounded by 1 %
+    assert abs(info["error_F"]) < 1.0 and abs(info["error_R"]) < 1.0
+
+
 def test_gain_tolerance_holds_the_nominal_gain() -> None:
     """With a tolerance no estimate exceeds the gain is never recomputed: the adaptive
     weave is the fixed-gain weave, while the estimator still converges."""
