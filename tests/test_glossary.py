@@ -46,6 +46,10 @@ CHECKED_PAGES = (
 )
 """Pages whose symbols are checked (add a page here once its symbols are in the glossary)."""
 
+CHECKED_SECTIONS = (("maneuvers.md", "Cornering-stiffness identification and adaptive emulation"),)
+"""Sections of pages that are not checked as a whole whose symbols are checked: (page,
+the ``## `` heading; the section runs to the next ``## `` heading)."""
+
 PAPER_PAGES = ("errata.md", "glossary.md")
 """Pages that quote the printed paper and may use its symbols."""
 
@@ -309,6 +313,29 @@ def test_every_symbol_on_the_page_is_in_the_glossary(page: str) -> None:
                 continue
             missing.setdefault(s, line)
     assert not missing, f"{page}: symbols not in glossary.md: " + ", ".join(
+        f"{s} (line {n})" for s, n in sorted(missing.items(), key=lambda kv: kv[1])
+    )
+
+
+def _section(page: str, heading: str) -> str:
+    """The text of a ``## heading`` section of a page, the other lines blanked (so that
+    the line numbers of the messages are the page's)."""
+    lines = _read(page).splitlines()
+    start = lines.index(f"## {heading}")
+    end = next((k for k in range(start + 1, len(lines)) if lines[k].startswith("## ")), len(lines))
+    return "\n".join(ln if start <= k < end else "" for k, ln in enumerate(lines))
+
+
+@pytest.mark.parametrize(("page", "heading"), CHECKED_SECTIONS)
+def test_every_symbol_of_a_checked_section_is_in_the_glossary(page: str, heading: str) -> None:
+    known = _glossary_symbols(False)
+    missing: dict[str, int] = {}
+    for line, tex in _math_spans(_section(page, heading)):
+        for s in symbols(tex):
+            if s in known or _without_accent(s, _DERIVATIVE) in known:
+                continue
+            missing.setdefault(s, line)
+    assert not missing, f"{page} ({heading}): symbols not in glossary.md: " + ", ".join(
         f"{s} (line {n})" for s, n in sorted(missing.items(), key=lambda kv: kv[1])
     )
 
