@@ -118,9 +118,8 @@ def test_covariance_limit_clips_only_the_unexcited_direction() -> None:
     """φ = [x, 0] excites the first parameter only: P stays diagonal, P₂₂ grows like
     λ^{−k} and is clipped at the limit, the first direction is the unlimited run's."""
     rng = np.random.default_rng(3)
-    kw = {"forgetting": 0.9}
-    free = RecursiveLeastSquares([0.0, 0.0], 1.0, **kw)
-    capped = RecursiveLeastSquares([0.0, 0.0], 1.0, max_covariance=50.0, **kw)
+    free = RecursiveLeastSquares([0.0, 0.0], 1.0, forgetting=0.9)
+    capped = RecursiveLeastSquares([0.0, 0.0], 1.0, forgetting=0.9, max_covariance=50.0)
     for x in rng.normal(size=100):
         for rls in (free, capped):
             rls.update([x, 0.0], 2.0 * x)
@@ -212,16 +211,18 @@ def test_filter_derivative_is_the_bilinear_derivative_of_the_filtered_signal(
         out.append(ys)
     late = t > 20.0  # the filter's transient (time constant 0.11 s) has decayed to e^-180
     derivative_of_r, filtered_r_dot = out[0][late, 1], out[1][late, 0]
-    x = omega * T / 2
+    half = omega * T / 2
     # least-squares ratio of two sampled sines of equal phase; rounding only (1e-10)
     ratio = float(derivative_of_r @ filtered_r_dot / (filtered_r_dot @ filtered_r_dot))
-    assert ratio == pytest.approx(math.tan(x) / x, rel=1e-10)
+    assert ratio == pytest.approx(math.tan(half) / half, rel=1e-10)
     np.testing.assert_allclose(derivative_of_r, ratio * filtered_r_dot, rtol=0, atol=1e-10)
-    assert math.tan(x) / x - 1.0 > 1e-5  # the documented (ωT)²/12 is what separates them
+    assert math.tan(half) / half - 1.0 > 1e-5  # the documented (ωT)²/12 is what separates them
 
 
 # ----------------------------------------------------------------- the estimator
-def _linear_bicycle(params: Parameters, v: float, T: float, duration: float) -> dict:
+def _linear_bicycle(
+    params: Parameters, v: float, T: float, duration: float
+) -> dict[str, np.ndarray]:
     """Data of the linear single-track model (small angles, ISO signs) with a rear steer
     angle of two sines, integrated independently with scipy."""
     P = params
