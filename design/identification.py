@@ -21,40 +21,46 @@ excited stops growing there) and a box projection of ``θ``.
 
 The regression without the sideslip angle
 -----------------------------------------
-On the linear single-track chassis (small angles, ISO signs) the axle forces follow
-from the lateral and yaw balances, ``m a_y = F_F + F_R`` and ``I_z ṙ = a F_F − b F_R``:
+The lateral and yaw balances of the single-track chassis (ISO signs),
+``m a_y = F_F cos δ_F + F_R cos δ_R`` and ``I_z ṙ = a F_F cos δ_F − b F_R cos δ_R``,
+give the axle forces from measured signals:
 
-``F_F = (b m a_y + I_z ṙ) / l``,  ``F_R = (a m a_y − I_z ṙ) / l``,
+``F_F cos δ_F = (b m a_y + I_z ṙ) / l``,  ``F_R cos δ_R = (a m a_y − I_z ṙ) / l``.
 
-and the slip angles ``α_F = δ_F − β − a r/v``, ``α_R = δ_R − β + b r/v`` differ by a
-*measurable* angle in which the unmeasured sideslip cancels:
-``α_F − α_R = δ_F − δ_R − l r / v``. With ``F = C α`` per axle,
+The kinematics of the axles, ``tan(δ_F − α_F) = tan β + a r/v`` and
+``tan(δ_R − α_R) = tan β − b r/v``, differ by ``l r / v``: the unmeasured sideslip
+cancels exactly. To first order in the tyre slip angles (not in the steer or sideslip
+angles), ``tan(δ − α) ≈ tan δ − α / cos² δ``, and with ``F = C α`` per axle,
 
-``δ_F − δ_R − l r / v = F_F / C_F − F_R / C_R``,
+``tan δ_F − tan δ_R − l r / v = F_F / (C_F cos² δ_F) − F_R / (C_R cos² δ_R)``,
 
 linear in the compliances. :class:`CorneringStiffnessEstimator` estimates the ratios
 ``θ = [C_F,0 / C_F, C_R,0 / C_R]`` to the nominal stiffnesses (``O(1)`` numbers) from
-``y = δ_F − δ_R − l r / v`` and ``φ = [F_F / C_F,0, −F_R / C_R,0]`` (nominal slip angles
-[rad]), so ``Ĉ_F = C_F,0 / θ̂₁``, ``Ĉ_R = C_R,0 / θ̂₂``. Known: ``m``, ``I_z``, ``a``,
-``b`` (the axle loads do not depend on the tyres); measured: ``a_y`` (an accelerometer
-at the centre of gravity), ``r`` (the gyro), ``δ_R`` (the rear servo's position
-sensor), ``v``; ``δ_F = 0`` on the rear-steered machine.
+``y = tan δ_F − tan δ_R − l r / v`` and the regressor
+``φ = [F_F / (C_F,0 cos² δ_F), −F_R / (C_R,0 cos² δ_R)]`` (nominal slip angles [rad]),
+so ``Ĉ_F = C_F,0 / θ̂₁``, ``Ĉ_R = C_R,0 / θ̂₂``. Known: ``m``, ``I_z``, ``a``, ``b``
+(the axle loads do not depend on the tyres); measured: ``a_y`` (an accelerometer at
+the centre of gravity), ``r`` (the gyro), ``δ_R`` (the rear servo's position sensor),
+``v``; ``δ_F = 0`` on the rear-steered machine. Keeping the tangents matters at low
+speed: at 5 m/s and 0.1 g the reference machine's sideslip reaches 4.6° and the
+small-angle form ``δ_F − δ_R − l r / v`` biases ``Ĉ_F`` by about +5 %.
 
 ``ṙ`` is not differentiated: every signal passes the same causal second-order
 low-pass, the *state-variable filter* ``H(s) = ω_f² / (s² + 2ζ_f ω_f s + ω_f²)``
 (``ζ_f = 1/√2``, ``ω_f = 2π`` × ``bandwidth``), whose second state is the derivative
 of its first, so ``H[ṙ] = s H[r]`` comes out of the filter of ``r``. The regression is
-linear with constant coefficients, so it holds for the filtered signals as well. The
-filter is discretised with the bilinear (Tustin) transform
-(:func:`scipy.signal.cont2discrete`), which keeps ``H[ṙ]`` consistent with
-``H[a_y]`` to ``(ωT)²/12`` relative at a signal frequency ``ω`` and sample time ``T``.
+linear with constant coefficients, so it holds for the filtered signals as well; the
+factors ``1/cos³ δ`` (of ``F cos δ``) are filtered as signals of their own and
+multiplied after filtering, exact to first order in the filter's delay. The filter is
+discretised with the bilinear (Tustin) transform (:func:`scipy.signal.cont2discrete`):
+its derivative output is then ``tan(ωT/2)/(ωT/2) ≈ 1 + (ωT)²/12`` times ``H[ṙ]`` at a
+signal frequency ``ω`` and sample time ``T``.
 
 Assumptions and identifiability
 -------------------------------
-* Linear tyres, small angles: the regression is the linear single-track model. On
-  magic-formula tyres the estimate is an *effective* stiffness at the manoeuvre's slip
-  amplitude (below the small-slip stiffness); ``cos δ`` factors and the finite-angle
-  geometry are neglected (relative errors of the order of the angles squared).
+* Linear tyres and small *tyre slip* angles (second-order terms ``α² tan δ`` are
+  neglected). On magic-formula tyres the estimate is an *effective* stiffness at the
+  manoeuvre's slip amplitude (below the small-slip stiffness).
 * No roll, no load transfer, a known mass, yaw inertia and centre of gravity; a
   lateral acceleration measured at the centre of gravity; constant or slowly varying
   speed above ``min_speed``.
