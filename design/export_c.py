@@ -24,9 +24,15 @@
   ``<prefix>_meas``, ``<prefix>_state``, ``<prefix>_reset`` and ``<prefix>_step``, a
   speed-scheduled Kalman filter of the sideslip and the driver torque
   (:mod:`rwsteer.design.observer`) with its tables, and the design's gain;
+* ``<prefix>_test_vectors.csv`` (and with ``sample_time`` ``<prefix>_step_vectors.csv``):
+  inputs of the exported functions with the outputs and status bits the Python
+  reference gives and a tolerance per output (:mod:`rwsteer.design._vectors`), and
+  ``<prefix>_check_vectors.c``, a host program (``<stdio.h>`` only) that replays them
+  against the compiled controller;
 * ``README.md`` (state order, units, sign convention, status flags, the design with
-  every parameter it came from, the closed-loop check, how to build and regenerate)
-  and ``CMakeLists.txt``.
+  every parameter it came from, the closed-loop check, the test vectors and their
+  tolerances, how to build and regenerate) and ``CMakeLists.txt`` (the library, and the
+  checker as the CTest test ``<prefix>_test_vectors``).
 
 The C code is C99, uses no heap, no mutable static data, no recursion and no library
 function, and is warning-free under ``gcc -std=c99 -Wall -Wextra -pedantic -Werror``
@@ -64,6 +70,7 @@ from ..models.parameters import (
 )
 from ..models.symbolic import STATE_UNITS, Convention, check_convention
 from . import _c_templates as tpl
+from . import _vectors
 from .emulation import emulation_gain_function
 from .methods import METHODS, REGISTRY, DesignResult, Method, check_method, design, users_of
 from .observer import (
@@ -686,6 +693,138 @@ def _readme_feedback(
     return lines
 
 
+def _readme_vectors(
+    design: _Design, *, prefix: str, real: str, vectors: tuple[int, int | None]
+) -> list[str]:
+    """The README's test-vector section: the files, their columns, the tolerances."""
+    U = prefix.upper()
+    n_rows, n_steps = vectors
+    emul = design.method == "emulation"
+    lines: list[str] = []
+    add = lines.append
+    add("")
+    add("## Test vectors")
+    add("")
+    add(
+        f"`{prefix}_test_vectors.csv` has {n_rows} rows, one per case, for a port of this "
+        f"controller to replay: call `{prefix}_gains(speed, K)` and "
+        f"`{prefix}_voltage(speed, x, u_max, &u)` with the row's inputs and compare. The "
+        "expected values come from rwsteer's Python reference of these two functions "
+        "(the clamping, "
+        + (
+            "the emulation law's gain function at the clamped speed"
+            if emul
+            else "the interpolation of v K(v) in the gain table"
+        )
+        + ", the saturation and the status rules, evaluated in double precision on the "
+        "constants as this C file holds them), not from running this C code. Every number "
+        "is written with 17 significant digits (`%.17g`), so it reads back as the same "
+        f"`double`; the inputs are {real} values"
+        + (" (rounded to float before the outputs were computed)" if real == "float" else "")
+        + ", and non-finite inputs are written `nan`, `inf` and `-inf`, as `strtod` and "
+        "`scanf` read them."
+    )
+    add("")
+    add("| column | unit | meaning |")
+    add("|---|---|---|")
+    add(
+        "| `case` | — | what the row exercises: `knot` (a grid speed), `interior` (between "
+        "two grid speeds), `below_range` / `above_range` (clamped: speeds below the grid, "
+        "0 and negative included, and above it), `saturated`, `saturated_below_range`, "
+        "`saturated_above_range`, `huge_state` (a term of −K x overflows: saturated), "
+        "`nonfinite_speed`, `nonfinite_state`, `nonfinite_u_max`, `bad_u_max` (0 or "
+        "negative), `bad_u_max_nan_speed`, `nonfinite_state_bad_u_max` |"
+    )
+    add("| `speed` | m/s | forward speed, the first argument of both functions |")
+    for j, st in enumerate(_STATES):
+        add(f"| `{st}` | {STATE_UNITS[st]} | `x[{j}]`, {_STATE_MEANING[st]} |")
+    add(f"| `u_max` | V | saturation limit of `{prefix}_voltage` |")
+    add(f"| `gains_status` | — | status `{prefix}_gains` returns (flags below) |")
+    units = ("V/rad", "V/(rad/s)", "V/(rad/s)", "V/rad")
+    for j, st in enumerate(_STATES):
+        add(f"| `K_{st}` | {units[j]} | expected `K[{j}]` (0 on `NONFINITE`) |")
+    add("| `tol_K_beta` … `tol_K_phi` | as `K` | tolerance of each `K[j]` |")
+    add(f"| `voltage_status` | — | status `{prefix}_voltage` returns |")
+    add("| `u` | V | expected voltage (exactly ±u_max when saturated, 0 when refused) |")
+    add("| `tol_u` | V | tolerance of `u` (0: exact) |")
+    add("")
+    add(
+        "A row passes when both statuses equal the expected ones exactly (bit set "
+        f"`{U}_STATUS_*`: 1 clamped, 2 saturated, 4 non-finite, 8 bad argument) and the "
+        "computed `K[j]` and `u` differ from the columns `K_…` and `u` by at most "
+        "`tol_K_…` and `tol_u`. The tolerances: a gain entry is "
+        f"compared to {_vectors.GAIN_RTOL[real]:g} × the sum of the magnitudes of the terms "
+        "it is made of ("
+        + (
+            "for this law |K(d = 0)| + d |∂K/∂d|"
+            if emul
+            else "(v_lo |K_lo| + v_hi |K_hi|) / v for the two table rows it interpolates"
+        )
+        + f"), the voltage to {_vectors.GAIN_RTOL[real]:g} × Σ_j mag_j |x_j|. "
+        + (
+            "In double each function rounds a handful of operations to 1.1e-16 of those "
+            "terms, so any evaluation order, with or without fused multiply-add, stays "
+            "below about 1e-15 of them; 1e-12 leaves a margin of a thousand for that and "
+            "still catches a gain wrong in its twelfth digit."
+            if real == "double"
+            else "In float the constants are rounded to float (6e-8) and the arithmetic "
+            "is float; 1e-5 is about 170 float roundings and still catches a gain wrong "
+            "in its fifth digit."
+        )
+        + " The inputs keep every saturation decision far from u_max (|−K x| is 0.4 or "
+        "3 times u_max), so the status bits must agree exactly."
+    )
+    if n_steps is not None:
+        add("")
+        add(
+            f"`{prefix}_step_vectors.csv` is a sequence of {n_steps} samples of "
+            f"`{prefix}_step` starting from `{prefix}_reset`; columns `step` (the sample "
+            f"number), `reset` (1: call `{prefix}_reset` before this sample), `speed` [m/s], "
+            "`yaw_rate` [rad/s], `lat_acc` [m/s²], `hw_angle` [rad], `hw_rate` [rad/s] (the "
+            f"fields of `{prefix}_meas`), `u_max` [V], `status` and `u` [V] expected, "
+            "`tol_u` [V]. It runs at a speed inside the grid, below and above it (clamped), "
+            "across it, through NaN and infinite measurements and a NaN, zero, negative "
+            "and infinite `u_max`, a large hand-wheel angle with saturated voltages, and a "
+            "reset. The expected values come from the Python reference "
+            "`rwsteer.design.DiscreteController` on this export's tables. The voltage "
+            f"is compared to {_vectors.STEP_RTOL[real]:g} × the largest unsaturated "
+            "voltage of the sequence: the filter carries each sample's rounding into the "
+            "next ones"
+            + (
+                " (over this sequence below 5e-16 of that scale for every method on the "
+                "reference machine, so 1e-12 leaves a factor of about a thousand)"
+                if real == "double"
+                else " (over this sequence below 1.5e-7 of that scale in float for every "
+                "method on the reference machine, the tables rounded to float too, so 1e-4 "
+                "leaves a factor of about a thousand)"
+            )
+            + "; saturated and refused samples are exact."
+        )
+    add("")
+    sources = f"{prefix}.c" + (f" {prefix}_casadi.c" if emul else "")
+    add(
+        f"`{prefix}_check_vectors.c` replays the files and prints every difference and "
+        "one summary line per file (exit status 0: all rows agree, 1: a row differs, 2: "
+        "a file cannot be read). It uses `<stdio.h>` only; build and run it on the host:"
+    )
+    add("")
+    add("```sh")
+    add(f"cc -std=c99 -O2 {prefix}_check_vectors.c {sources} -o {prefix}_check_vectors")
+    add(
+        f"./{prefix}_check_vectors {prefix}_test_vectors.csv"
+        + (f" {prefix}_step_vectors.csv" if n_steps is not None else "")
+    )
+    add("```")
+    add("")
+    add(
+        "or with CMake, which builds it and registers it as the CTest test "
+        f"`{prefix}_test_vectors` (option `{U}_TEST_VECTORS`, on unless cross-compiling): "
+        "`cmake -S . -B build && cmake --build build && ctest --test-dir build`. On the "
+        "target, feed the same rows to the port through its own test harness."
+    )
+    return lines
+
+
 def _readme(
     design: _Design,
     params: Parameters,
@@ -695,6 +834,7 @@ def _readme(
     convention: str,
     command: str,
     files: Sequence[str],
+    vectors: tuple[int, int | None],
     feedback: _OutputFeedback | None = None,
 ) -> str:
     U = prefix.upper()
@@ -720,10 +860,23 @@ def _readme(
         add(
             f"- `{prefix}_casadi.c`, `{prefix}_casadi.h` — the CasADi-generated gain "
             f"`K(v, C_F_hat, d, p)`, which `{prefix}.c` calls: compile and link "
-            f"`{prefix}_casadi.c` too (every `.c` here compiles on its own, and "
-            "`cc -c *.c` builds the whole controller)."
+            f"`{prefix}_casadi.c` too (each compiles on its own)."
         )
-    add("- `CMakeLists.txt` — builds the static library `" + prefix + "`.")
+    add(
+        f"- `{prefix}_test_vectors.csv` — test vectors of `{prefix}_gains` and "
+        f"`{prefix}_voltage` with their expected outputs ([Test vectors](#test-vectors))."
+    )
+    if feedback is not None:
+        add(f"- `{prefix}_step_vectors.csv` — a test sequence of `{prefix}_step`.")
+    add(
+        f"- `{prefix}_check_vectors.c` — a host program that replays the test vectors "
+        "against the compiled controller (not part of the controller)."
+    )
+    add(
+        "- `CMakeLists.txt` — builds the static library `"
+        + prefix
+        + f"` and, with CTest, the check `{prefix}_test_vectors`."
+    )
     add("- `README.md` — this file.")
     add("")
     add("## Interface")
@@ -914,6 +1067,7 @@ def _readme(
             "function does not use. Compilers other than gcc/clang may warn about those "
             "parameters."
         )
+    lines.extend(_readme_vectors(design, prefix=prefix, real=real, vectors=vectors))
     add("")
     add("## Regenerate")
     add("")
@@ -1009,7 +1163,9 @@ def export_c(
     -------
     list of pathlib.Path
         The files written: ``<prefix>.h``, ``<prefix>.c``, (emulation:
-        ``<prefix>_casadi.c``, ``<prefix>_casadi.h``), ``README.md``, ``CMakeLists.txt``.
+        ``<prefix>_casadi.c``, ``<prefix>_casadi.h``), ``<prefix>_test_vectors.csv``,
+        (with ``sample_time``: ``<prefix>_step_vectors.csv``), ``<prefix>_check_vectors.c``,
+        ``README.md``, ``CMakeLists.txt``.
 
     Raises
     ------
@@ -1026,8 +1182,14 @@ def export_c(
     >>> from rwsteer.design.export_c import export_c
     >>> from rwsteer.models import Parameters
     >>> files = export_c("lqr", Parameters.reference(), tempfile.mkdtemp(), speeds=[5, 10])
-    >>> [f.name for f in files]
-    ['rwsteer.h', 'rwsteer.c', 'README.md', 'CMakeLists.txt']
+    >>> for f in files:
+    ...     print(f.name)
+    rwsteer.h
+    rwsteer.c
+    rwsteer_test_vectors.csv
+    rwsteer_check_vectors.c
+    README.md
+    CMakeLists.txt
     """
     m = check_method(method)
     spec = REGISTRY[m]
@@ -1134,6 +1296,22 @@ def export_c(
             )
     except ValueError as exc:  # a value that does not fit the C type
         raise ParameterError(f"the design cannot be written as C {real}: {exc}") from None
+    vector_rows = _vectors.vector_rows(_vectors.gain_reference(design.result, real), params.U_max)
+    files[f"{prefix}_test_vectors.csv"] = _vectors.to_csv(_vectors.VECTOR_COLUMNS, vector_rows)
+    step_header = None
+    n_steps = None
+    if feedback is not None:
+        step_rows = _vectors.step_rows(feedback.tables, real, params.U_max)
+        files[f"{prefix}_step_vectors.csv"] = _vectors.to_csv(_vectors.STEP_COLUMNS, step_rows)
+        step_header = ",".join(_vectors.STEP_COLUMNS)
+        n_steps = len(step_rows)
+    files[f"{prefix}_check_vectors.c"] = tpl.check_vectors_source(
+        prefix=prefix,
+        real=real,
+        version=__version__,
+        vector_header=",".join(_vectors.VECTOR_COLUMNS),
+        step_header=step_header,
+    )
     names = [*files, "README.md", "CMakeLists.txt"]
     files["README.md"] = _readme(
         design,
@@ -1145,9 +1323,12 @@ def export_c(
             design, params, d, reg, real, prefix, convention, back_emf_compensation, feedback
         ),
         files=names,
+        vectors=(len(vector_rows), n_steps),
         feedback=feedback,
     )
-    files["CMakeLists.txt"] = tpl.cmake_lists(prefix=prefix, emulation=method == "emulation")
+    files["CMakeLists.txt"] = tpl.cmake_lists(
+        prefix=prefix, emulation=method == "emulation", step=feedback is not None
+    )
 
     with staged_output_dir(out, force=force) as stage:
         for name in names:

@@ -22,6 +22,7 @@ computed.
 
 from __future__ import annotations
 
+import csv
 import ctypes
 import math
 import os
@@ -117,8 +118,13 @@ def gcc(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]
 
 
 def sources(folder: Path) -> list[str]:
-    """Every exported ``.c`` of a folder (each is its own translation unit)."""
-    return sorted(p.name for p in folder.glob("*.c") if p.name != "driver.c")
+    """Every exported ``.c`` of the controller in a folder (each is its own translation
+    unit): not the drivers of these tests nor the test-vector checker, a host program."""
+    return sorted(
+        p.name
+        for p in folder.glob("*.c")
+        if p.name != "driver.c" and not p.name.endswith("_check_vectors.c")
+    )
 
 
 def closed_form_gain(
@@ -829,6 +835,8 @@ def test_custom_prefix_names_every_symbol_and_file(tmp_path: Path) -> None:
         "Hw_ctrl2.c",
         "Hw_ctrl2_casadi.c",
         "Hw_ctrl2_casadi.h",
+        "Hw_ctrl2_test_vectors.csv",
+        "Hw_ctrl2_check_vectors.c",
         "README.md",
         "CMakeLists.txt",
     ]
@@ -1488,7 +1496,8 @@ def test_export_without_sample_time_is_unchanged(tmp_path: Path) -> None:
     is the same files with the step added (the gain table and functions are identical)."""
     plain = export_c("lqr", REF, tmp_path / "plain", speeds=SPEEDS)
     fb = export_c("lqr", REF, tmp_path / "fb", speeds=SPEEDS, sample_time=STEP_T)
-    assert [f.name for f in plain] == [f.name for f in fb]
+    names = [f.name for f in plain]
+    assert [f.name for f in fb] == [*names[:3], "rwsteer_step_vectors.csv", *names[3:]]
     c_plain = (tmp_path / "plain" / "rwsteer.c").read_text()
     c_fb = (tmp_path / "fb" / "rwsteer.c").read_text()
     assert (
@@ -1587,3 +1596,316 @@ def test_sensor_file_values_reach_the_export(tmp_path: Path) -> None:
     readme = (tmp_path / "a" / "README.md").read_text()
     assert "| `encoder_counts` | 65536.0 |" in readme
     assert "--set encoder_counts=65536.0" in readme
+
+
+# ----------------------------------------------------------------- test vectors
+# Every export writes NAME_test_vectors.csv (and with a sample time
+# NAME_step_vectors.csv). Each row is replayed against the compiled C through ctypes,
+# through the exported checker NAME_check_vectors.c and through CTest with the exported
+# CMakeLists.txt; and each expected value is checked against the references of this file
+# (the closed form and numpy.interp of the design API's gains; DiscreteController on
+# tables built here), not against the exporter's own reference that wrote it.
+X_COLUMNS = ("beta", "r", "phi_dot", "phi")
+K_COLUMNS = tuple(f"K_{s}" for s in X_COLUMNS)
+MEAS_COLUMNS = ("speed", "yaw_rate", "lat_acc", "hw_angle", "hw_rate")
+INT_COLUMNS = frozenset({"gains_status", "voltage_status", "step", "reset", "status"})
+VECTOR_STEP_RTOL = {"double": 1e-12, "float": 1e-4}  # the step tolerance the README states
+VECTOR_CASES = {
+    "knot",
+    "interior",
+    "below_range",
+    "above_range",
+    "saturated",
+    "saturated_below_range",
+    "saturated_above_range",
+    "huge_state",
+    "nonfinite_speed",
+    "nonfinite_state",
+    "nonfinite_u_max",
+    "bad_u_max",
+    "bad_u_max_nan_speed",
+    "nonfinite_state_bad_u_max",
+}
+
+
+def read_vectors(path: Path) -> list[dict[str, Any]]:
+    """The rows of a vector file, numbers parsed (``nan``/``inf`` as Python reads them)."""
+    with path.open(newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return [
+        {k: v if k == "case" else int(v) if k in INT_COLUMNS else float(v) for k, v in r.items()}
+        for r in rows
+    ]
+
+
+def vector_mismatches(b: Built, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Rows of NAME_test_vectors.csv whose statuses or values the compiled C misses."""
+    out = []
+    for n, row in enumerate(rows, start=2):
+        status, K = b.gains(row["speed"])
+        if status != row["gains_status"]:
+            out.append(f"line {n}: gains status {status}, expected {row['gains_status']}")
+        for j, col in enumerate(K_COLUMNS):
+            if not abs(K[j] - row[col]) <= row[f"tol_{col}"]:
+                out.append(f"line {n}: {col} = {K[j]!r}, expected {row[col]!r}")
+        status, u = b.voltage(row["speed"], [row[c] for c in X_COLUMNS], row["u_max"])
+        if status != row["voltage_status"]:
+            out.append(f"line {n}: voltage status {status}, expected {row['voltage_status']}")
+        if not abs(u - row["u"]) <= row["tol_u"]:
+            out.append(f"line {n}: u = {u!r}, expected {row['u']!r}")
+    return out
+
+
+@needs_gcc
+@pytest.mark.parametrize(("method", "real"), VARIANTS)
+def test_vectors_replay_on_the_compiled_c(
+    built: dict[tuple[str, str], Built], method: str, real: str
+) -> None:
+    b = built[(method, real)]
+    rows = read_vectors(b.folder / "rwsteer_test_vectors.csv")
+    assert vector_mismatches(b, rows) == []
+    # the cases the file promises: every grid speed, one speed inside every cell, ...
+    assert {r["case"] for r in rows} == VECTOR_CASES
+    assert [r["speed"] for r in rows if r["case"] == "knot"] == [b.rnd(v) for v in SPEEDS]
+    inside = [r["speed"] for r in rows if r["case"] == "interior"]
+    assert len(inside) == SPEEDS.size - 1
+    assert all(lo < v < hi for v, lo, hi in zip(inside, SPEEDS[:-1], SPEEDS[1:], strict=True))
+    statuses = {r["voltage_status"] for r in rows}
+    assert statuses == {0, CLAMPED, SATURATED, CLAMPED | SATURATED, NONFINITE, BAD_ARG}
+    assert {r["gains_status"] for r in rows} == {0, CLAMPED, NONFINITE}
+    # a voltage tolerance is 0 where the output is exact (saturated or refused)
+    for r in rows:
+        if r["voltage_status"] & (SATURATED | NONFINITE | BAD_ARG):
+            assert r["tol_u"] == 0.0, r
+        elif r["case"] in ("knot", "interior"):
+            assert r["tol_u"] > 0, r
+
+
+def _expected_voltage(
+    b: Built, references: dict[str, FloatArray], speed: float, x: FloatArray, u_max: float
+) -> tuple[int, float, float, float]:
+    """``(status, u, tolerance, raw)`` by the rules of the header (written out here)."""
+    if not (np.all(np.isfinite(x)) and math.isfinite(u_max)):
+        return NONFINITE, 0.0, 0.0, math.nan
+    if not u_max > 0:
+        return BAD_ARG, 0.0, 0.0, math.nan
+    if not math.isfinite(speed):
+        return NONFINITE, 0.0, 0.0, math.nan
+    K_ref, mag = reference_gain(b, references, speed)
+    status = CLAMPED if (speed < SPEEDS[0] or speed > SPEEDS[-1]) else 0
+    raw = -float(K_ref @ x)
+    tol = RTOL[b.real] * float(mag @ np.abs(x))
+    if abs(raw) > u_max:
+        return status | SATURATED, math.copysign(u_max, raw), tol, raw
+    return status, raw, tol, raw
+
+
+@needs_gcc
+@pytest.mark.parametrize(("method", "real"), VARIANTS)
+def test_vectors_agree_with_an_independent_reference(
+    built: dict[tuple[str, str], Built],
+    references: dict[str, FloatArray],
+    method: str,
+    real: str,
+) -> None:
+    """The CSV's expected values, statuses and tolerances against this file's references.
+
+    Tolerances as in the module docstring (``RTOL`` relative to the magnitude of the
+    terms): the CSV's values come from the constants rounded to the C type, this
+    reference from the double design, so for ``float`` they differ by the rounding of
+    the tables (6e-8 of ``mag``), well inside ``1e-5``."""
+    b = built[(method, real)]
+    rtol = RTOL[real]
+    for row in read_vectors(b.folder / "rwsteer_test_vectors.csv"):
+        s, u_max = row["speed"], row["u_max"]
+        x = np.array([row[c] for c in X_COLUMNS])
+        for value in (s, *x, u_max):  # the inputs are values of the C type: read exactly
+            assert math.isnan(value) or b.rnd(value) == value, (row["case"], value)
+        K_csv = np.array([row[c] for c in K_COLUMNS])
+        tol_K = np.array([row[f"tol_{c}"] for c in K_COLUMNS])
+        if math.isfinite(s):
+            K_ref, mag = reference_gain(b, references, s)
+            clamped = CLAMPED if (s < SPEEDS[0] or s > SPEEDS[-1]) else 0
+            assert row["gains_status"] == clamped, row
+            assert np.all(np.abs(K_csv - K_ref) <= rtol * mag), (row, K_ref)
+            # the stated tolerance: rtol times the terms' magnitude, never looser (1e-6:
+            # the CSV's magnitudes are those of the constants rounded to the C type)
+            assert np.all(tol_K <= rtol * mag * (1 + 1e-6)), row
+            assert np.all((tol_K > 0) | (mag == 0)), row  # 0 only for an entry that is 0
+        else:
+            assert row["gains_status"] == NONFINITE and np.all(K_csv == 0) and np.all(tol_K == 0)
+        status, u, tol, raw = _expected_voltage(b, references, s, x, u_max)
+        assert row["voltage_status"] == status, (row, raw)
+        assert abs(row["u"] - u) <= tol, (row, u)
+        if math.isfinite(raw):
+            assert abs(abs(raw) - u_max) > 10 * tol, row  # the saturation flag is decidable
+        if status & (SATURATED | NONFINITE | BAD_ARG):
+            assert row["u"] == u and row["tol_u"] == 0.0, row  # exactly ±u_max or 0
+        else:
+            assert row["tol_u"] <= tol * (1 + 1e-6), row
+            assert row["tol_u"] > 0 or tol == 0, row  # 0 only where every term is 0
+
+
+def _checker(folder: Path, out: Path) -> Path:
+    """The exported checker compiled with the strict and the extra warnings."""
+    name = next(p.name for p in folder.glob("*_check_vectors.c"))
+    gcc(*STRICT, *EXTRA_WARNINGS, "-O2", name, *sources(folder), "-o", str(out), cwd=folder)
+    return out
+
+
+def _run_checker(exe: Path, *files: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [str(exe), *map(str, files)], capture_output=True, text=True, timeout=60, check=False
+    )
+
+
+def _corrupt(src: Path, dst: Path, line: int, column: str, value: str) -> None:
+    """A copy of a CSV file with one field of one line (1 = the header) replaced."""
+    lines = src.read_text(encoding="utf-8").splitlines()
+    col = lines[0].split(",").index(column)
+    fields = lines[line - 1].split(",")
+    fields[col] = value
+    lines[line - 1] = ",".join(fields)
+    dst.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+@needs_gcc
+@pytest.mark.parametrize(("method", "real"), VARIANTS)
+def test_exported_checker_passes_and_fails_on_one_corrupt_value(
+    built: dict[tuple[str, str], Built], method: str, real: str, tmp_path: Path
+) -> None:
+    b = built[(method, real)]
+    csv_file = b.folder / "rwsteer_test_vectors.csv"
+    rows = read_vectors(csv_file)
+    exe = _checker(b.folder, tmp_path / "check")
+    proc = _run_checker(exe, csv_file)
+    assert (proc.returncode, proc.stderr) == (0, ""), proc.stdout + proc.stderr
+    assert proc.stdout == f"{csv_file}: {len(rows)} rows, 0 failures\n"
+    # one expected voltage moved by twice its tolerance: that row, and only it, fails
+    k = next(i for i, r in enumerate(rows) if r["case"] == "interior" and r["tol_u"] > 0)
+    bad = tmp_path / "bad.csv"
+    moved = rows[k]["u"] + 2 * rows[k]["tol_u"]
+    _corrupt(csv_file, bad, k + 2, "u", format(moved, ".17g"))
+    proc = _run_checker(exe, bad)
+    assert proc.returncode == 1, proc.stdout
+    assert f"{bad}:{k + 2}: u = " in proc.stdout and proc.stdout.endswith(" 1 failures\n")
+    found = vector_mismatches(b, read_vectors(bad))
+    assert len(found) == 1 and found[0].startswith(f"line {k + 2}: u = "), found
+    # one status bit dropped: the clamped flag of a row below the range
+    k = next(i for i, r in enumerate(rows) if r["case"] == "below_range")
+    _corrupt(csv_file, bad, k + 2, "voltage_status", "0")
+    proc = _run_checker(exe, bad)
+    assert proc.returncode == 1 and f"{bad}:{k + 2}: voltage status 1, expected 0" in proc.stdout
+    assert len(vector_mismatches(b, read_vectors(bad))) == 1
+    # a file that cannot be read, or a malformed row: exit status 2
+    assert _run_checker(exe, tmp_path / "missing.csv").returncode == 2
+    _corrupt(csv_file, bad, 3, "u", "x")
+    proc = _run_checker(exe, bad)
+    assert proc.returncode == 2 and "malformed row" in proc.stderr
+
+
+@needs_gcc
+@pytest.mark.parametrize(("method", "real", "delay"), STEP_VARIANTS)
+def test_step_vectors_replay_and_agree_with_the_reference(
+    built_step: dict[tuple[str, str, int], BuiltStep],
+    method: str,
+    real: str,
+    delay: int,
+    tmp_path: Path,
+) -> None:
+    """Tolerances: the compiled C within the file's ``tol_u``; the file against
+    DiscreteController on tables built here to 1e-12 of the scale (the same algorithm
+    on the same inputs: only the rounding of two runs differs)."""
+    import copy
+
+    from rwsteer.design import DiscreteController
+
+    b = built_step[(method, real, delay)]
+    csv_file = b.folder / "rwsteer_step_vectors.csv"
+    rows = read_vectors(csv_file)
+    assert rows[0]["reset"] == 1 and [r["step"] for r in rows] == list(range(len(rows)))
+    s = b.new_state()
+    for row in rows:
+        if row["reset"]:
+            s = b.new_state()
+        status, u = b.step(s, [row[c] for c in MEAS_COLUMNS], row["u_max"])
+        assert status == row["status"] and abs(u - row["u"]) <= row["tol_u"], (row, u)
+    statuses = {r["status"] for r in rows}
+    assert {CLAMPED, SATURATED, NONFINITE, BAD_ARG} <= statuses | {r & 3 for r in statuses}
+    assert sum(r["reset"] for r in rows) == 2
+    # the reference, from the design API here; scale = the largest unsaturated voltage
+    py = DiscreteController(_step_tables(method, delay))
+    raws, expected = [], []
+    for row in rows:
+        if row["reset"]:
+            py.reset()
+        m = [row[c] for c in MEAS_COLUMNS]
+        dry = copy.copy(py)
+        dry.x = py.x.copy()
+        _, raw = dry.step(m, 1e300)
+        expected.append(py.step(m, row["u_max"]))
+        if not expected[-1][0] & (NONFINITE | BAD_ARG):
+            raws.append(abs(raw))
+    scale = max(raws)
+    for row, (status, u) in zip(rows, expected, strict=True):
+        assert row["status"] == status and abs(row["u"] - u) <= 1e-12 * scale, (row, u)
+        exact = status & (SATURATED | NONFINITE | BAD_ARG)
+        tol = 0.0 if exact else VECTOR_STEP_RTOL[real] * scale
+        assert row["tol_u"] == pytest.approx(tol, rel=1e-12, abs=0.0), row
+    readme = (b.folder / "README.md").read_text(encoding="utf-8")
+    assert f"compared to {VECTOR_STEP_RTOL[real]:g} × the largest unsaturated" in readme
+    # the exported checker replays both files; one corrupt step voltage fails it
+    exe = _checker(b.folder, tmp_path / "check")
+    vectors = b.folder / "rwsteer_test_vectors.csv"
+    proc = _run_checker(exe, vectors, csv_file)
+    assert (proc.returncode, proc.stderr) == (0, ""), proc.stdout + proc.stderr
+    assert proc.stdout.endswith(f"{csv_file}: {len(rows)} steps, 0 failures\n")
+    k = next(i for i, r in enumerate(rows) if r["tol_u"] > 0 and i > 50)
+    bad = tmp_path / "bad.csv"
+    _corrupt(csv_file, bad, k + 2, "u", format(rows[k]["u"] + 2 * rows[k]["tol_u"], ".17g"))
+    proc = _run_checker(exe, vectors, bad)
+    assert proc.returncode == 1 and f"{bad}:{k + 2}: u = " in proc.stdout, proc.stdout
+    assert proc.stdout.endswith(" 1 failures\n")
+
+
+@needs_gcc
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+@pytest.mark.skipif(shutil.which("ctest") is None, reason="ctest is not installed")
+def test_ctest_runs_the_vectors_of_every_method(tmp_path: Path) -> None:
+    """One parent CMake project adds an export of every method in both types (with the
+    step), builds it with the exported CMakeLists.txt files and runs CTest."""
+    subdirs = []
+    for i, method in enumerate(METHODS):
+        for real in REALS:
+            prefix = f"{method.replace('-', '_')}_{real}"
+            export_c(
+                check_method(method),
+                REF,
+                tmp_path / prefix,
+                speeds=SPEEDS,
+                damping=FEEL_DAMPING if method == "feel-lqr" else None,
+                real=_real(real),
+                prefix=prefix,
+                sample_time=STEP_T,
+                delay=i % 2,
+            )
+            subdirs.append(prefix)
+    (tmp_path / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(vectors LANGUAGES C)\nenable_testing()\n"
+        + "".join(f"add_subdirectory({d})\n" for d in subdirs)
+    )
+    build = tmp_path / "build"
+    for cmd in (
+        ["cmake", "-S", str(tmp_path), "-B", str(build), "-DCMAKE_C_COMPILER=" + str(GCC)],
+        ["cmake", "--build", str(build), "--parallel", "2"],
+        ["ctest", "--output-on-failure"],
+    ):
+        proc = subprocess.run(
+            cmd, cwd=build if cmd[0] == "ctest" else None, capture_output=True, text=True,
+            check=False, timeout=600,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert "warning" not in proc.stdout.lower() + proc.stderr.lower()
+    assert f"100% tests passed, 0 tests failed out of {len(subdirs)}" in proc.stdout
+    for d in subdirs:
+        assert f"{d}_test_vectors " in proc.stdout

@@ -38,7 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.description = (
         "Write <prefix>.h, <prefix>.c (and for the emulation law the CasADi-generated "
-        "gain), README.md and CMakeLists.txt into --out."
+        "gain), the test vectors <prefix>_test_vectors.csv (with --sample-time also "
+        "<prefix>_step_vectors.csv) and their checker <prefix>_check_vectors.c, "
+        "README.md and CMakeLists.txt into --out."
     )
     p.add_argument("--method", required=True, choices=METHODS, help="design method")
     p.add_argument(
