@@ -740,6 +740,21 @@ static int ${P}_check_value(const char *path, long n, const char *what, double g
     return 1;
 }
 
+/* Closes a file after its rows and prints its summary: 0, or 2 when line too_long
+   (> 0) did not fit the buffer; adds the file's failures. */
+static int ${P}_check_close(FILE *f, const char *path, long too_long, long rows,
+    const char *unit, long bad, long *failures)
+{
+    fclose(f);
+    if (too_long > 0) {
+        fprintf(stderr, "%s:%ld: line too long\\n", path, too_long);
+        return 2;
+    }
+    printf("%s: %ld %s, %ld failures\\n", path, rows, unit, bad);
+    *failures += bad;
+    return 0;
+}
+
 /* NAME_test_vectors.csv: returns 0, or 2 on a read error; adds the differing rows. */
 static int ${P}_check_vectors(const char *path, long *failures)
 {
@@ -797,14 +812,7 @@ static int ${P}_check_vectors(const char *path, long *failures)
         bad += fail;
         ++rows;
     }
-    fclose(f);
-    if (got < 0) {
-        fprintf(stderr, "%s:%ld: line too long\\n", path, n + 1);
-        return 2;
-    }
-    printf("%s: %ld rows, %ld failures\\n", path, rows, bad);
-    *failures += bad;
-    return 0;
+    return ${P}_check_close(f, path, got < 0 ? n + 1 : 0, rows, "rows", bad, failures);
 }
 ${STEP_CHECK}
 int main(int argc, char **argv)
@@ -874,14 +882,7 @@ static int ${P}_check_steps(const char *path, long *failures)
         bad += fail;
         ++rows;
     }
-    fclose(f);
-    if (got < 0) {
-        fprintf(stderr, "%s:%ld: line too long\\n", path, n + 1);
-        return 2;
-    }
-    printf("%s: %ld steps, %ld failures\\n", path, rows, bad);
-    *failures += bad;
-    return 0;
+    return ${P}_check_close(f, path, got < 0 ? n + 1 : 0, rows, "steps", bad, failures);
 }
 """
 
