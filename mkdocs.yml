@@ -32,6 +32,7 @@ nav:
       - Reference vehicle: reference-vehicle.md
       - Exporting to C: export-c.md
       - The ECU controller: ecu.md
+      - "Worked example: parameters to ECU test vectors": worked-example.md
       - Testing your designs: testing.md
   - Architecture: architecture.md
   - Bibliography: bibliography.md

@@ -11,8 +11,11 @@
   of lines (long tables elided). The exit status must be 0, or 2 when the
   page shows an ``rwsteer: error:`` line, or what a last output line
   ``[exit status N]`` says.
-* ``sh`` blocks of the how-to pages (``docs/howto-*.md``): each block runs with
-  ``bash -euo pipefail`` in that page's folder and must exit with status 0.
+* ``sh`` blocks of the how-to pages (``docs/howto-*.md``) and of the worked example
+  (:data:`SH_PAGES`): each block runs with ``bash -euo pipefail`` in that page's folder
+  and must exit with status 0. A ``text`` block that directly follows an ``sh`` block
+  (nothing but blank lines between) is its expected standard output, compared like a
+  ``console`` command's output.
 
 The blocks of a page run in document order in one fresh folder where ``.venv`` points
 at this checkout's virtual environment (the README's setup), so ``.venv/bin/rwsteer``
@@ -84,13 +87,33 @@ def _console_commands(page: Path) -> list[Command]:
 
 
 PAGES = sorted(DOCS.glob("*.md"))
+SH_PAGES = ("worked-example.md",)
+"""Pages besides the how-tos whose ``sh`` blocks are run."""
+
+ShStep = tuple[str, str | None]
+"""An ``sh`` block: the script and the expected standard output (None: not compared)."""
 
 
-def _steps(page: Path) -> list[tuple[int, str, list[Command] | str]]:
+def _sh_blocks(text: str) -> list[tuple[int, ShStep]]:
+    """``(first line, (script, expected output))`` of every ``sh`` block."""
+    out = []
+    for m in re.finditer(r"^```sh\n(.*?)^```", text, flags=re.MULTILINE | re.DOTALL):
+        after = re.match(r"\n(?:[ \t]*\n)*```text\n(.*?)^```", text[m.end() :], re.M | re.S)
+        expected = after.group(1) if after else None
+        out.append((text.count("\n", 0, m.start()) + 2, (m.group(1), expected)))
+    return out
+
+
+def _runs_sh(page: Path) -> bool:
+    return page.name.startswith("howto-") or page.name in SH_PAGES
+
+
+def _steps(page: Path) -> list[tuple[int, str, list[Command] | ShStep]]:
     """The page's runnable blocks in document order: ``(line, kind, body)`` with the
-    commands of a ``console`` block, or the script of an ``sh`` block of a how-to."""
+    commands of a ``console`` block, or the script and expected output of an ``sh``
+    block of a how-to or of :data:`SH_PAGES`."""
     text = page.read_text(encoding="utf-8")
-    out: list[tuple[int, str, list[Command] | str]] = []
+    out: list[tuple[int, str, list[Command] | ShStep]] = []
     cmds = _console_commands(page)
     by_block: dict[int, list[Command]] = {}
     for first, body in _blocks(text, "console"):
@@ -98,9 +121,9 @@ def _steps(page: Path) -> list[tuple[int, str, list[Command] | str]]:
         by_block[first] = [c for c in cmds if first <= c.line < first + n]
     for first, cs in by_block.items():
         out.append((first, "console", cs))
-    if page.name.startswith("howto-"):
-        for first, body in _blocks(text, "sh"):
-            out.append((first, "sh", body))
+    if _runs_sh(page):
+        for first, step in _sh_blocks(text):
+            out.append((first, "sh", step))
     return sorted(out, key=lambda t: t[0])
 
 
@@ -169,9 +192,17 @@ def test_the_pages_show_commands() -> None:
     n = sum(len(b) for steps in STEPS.values() for _, kind, b in steps if kind == "console")
     assert n >= 15
     assert any(kind == "sh" for _, kind, _ in STEPS["howto-own-machine.md"])
+    worked = [b for _, kind, b in STEPS["worked-example.md"] if kind == "sh"]
+    assert any(isinstance(b, tuple) and b[1] is not None for b in worked)
 
 
-def _run_sh(page: str, first: int, body: str, cwd: Path) -> None:
+def test_sh_blocks_pair_with_the_text_block_right_after() -> None:
+    text = "```sh\necho a\n```\n\n```text\na\n```\n\n```sh\ntrue\n```\nprose\n```text\nx\n```\n"
+    assert _sh_blocks(text) == [(2, ("echo a\n", "a\n")), (10, ("true\n", None))]
+
+
+def _run_sh(page: str, first: int, step: ShStep, cwd: Path) -> None:
+    body, expected = step
     proc = subprocess.run(
         ["bash", "-euo", "pipefail", "-c", body],
         cwd=cwd,
@@ -183,6 +214,10 @@ def _run_sh(page: str, first: int, body: str, cwd: Path) -> None:
     assert proc.returncode == 0, (
         f"{page}:{first}: exit status {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
     )
+    if expected is not None:
+        assert _matches(_normalise(proc.stdout), _normalise(expected)), (
+            f"{page}:{first}: output differs\n--- page\n{expected}\n--- actual\n{proc.stdout}"
+        )
 
 
 @pytest.mark.parametrize("page", sorted(STEPS))
@@ -193,7 +228,7 @@ def test_page_commands_run_as_written(
     monkeypatch.setenv("COLUMNS", "88")  # the width of the help texts on the pages
     os.symlink(VENV, tmp_path / ".venv")  # the README's setup, for `.venv/bin/...`
     for first, _kind, body in STEPS[page]:
-        if isinstance(body, str):
+        if isinstance(body, tuple):
             _run_sh(page, first, body, tmp_path)
             continue
         for c in body:
