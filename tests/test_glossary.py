@@ -31,6 +31,7 @@ CHECKED_PAGES = (
     "bibliography.md",
     "conventions.md",
     "designs.md",
+    "ecu.md",
     "errata.md",
     "export-c.md",
     "getting-started.md",
@@ -43,6 +44,7 @@ CHECKED_PAGES = (
     "study.md",
     "testing.md",
     "validity.md",
+    "worked-example.md",
 )
 """Pages whose symbols are checked (add a page here once its symbols are in the glossary)."""
 
@@ -87,6 +89,7 @@ _SKIP = frozenset(
         r"\in",
         r"\approx",
         r"\sim",
+        r"\propto",
         r"\ne",
         r"\neq",
         r"\succ",
@@ -109,6 +112,7 @@ _SKIP = frozenset(
         r"\exp",
         r"\log",
         r"\log_2",
+        r"\ln",
         r"\arg",
         r"\lvert",
         r"\rvert",
