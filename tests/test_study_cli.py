@@ -426,3 +426,45 @@ def test_run_killed_while_writing_leaves_no_partial_output(
     assert main(["study", *SHORT, "--designs", "fws-column", "--out", str(other)]) == 0
     capsys.readouterr()
     assert [p.name for p in tmp_path.iterdir()] == ["next"]
+
+
+INTERRUPT_IN_FINALISER = f"""
+import sys, time
+import rwsteer.studies.report as rep
+
+class Finalised:
+    def __del__(self):
+        raise KeyboardInterrupt  # what a Ctrl-C landing in a finaliser looks like
+
+def render(result, formats, **kw):
+    sys.stderr.write("FINALISING\\n")
+    sys.stderr.flush()
+    Finalised()  # freed at once: the interrupt goes to sys.unraisablehook
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:  # the interrupt must come back and end this
+        sum(range(1000))
+    sys.stderr.write("NEVER INTERRUPTED\\n")
+    return {{s: {{"png": {PNG!r}}} for s, _, _ in rep.FIGURES}}
+
+rep.render_figures = render
+{RUN_CLI}
+"""
+
+
+def test_an_interrupt_swallowed_by_a_finaliser_still_ends_the_run(
+    tmp_path: Path, runs: list[Run]
+) -> None:
+    """Python hands an exception raised in a finaliser to sys.unraisablehook instead of
+    the running code; the CLI delivers such an interrupt again once the finaliser has
+    returned, so the run ends as interrupted: exit 130, one line, no traceback, nothing
+    written."""
+    out = tmp_path / "study"
+    args = ["--speeds", "5:15:5", "--designs", "fws-column,emulation", "--out", str(out)]
+    run = Run(args, tmp_path, code=INTERRUPT_IN_FINALISER)
+    runs.append(run)
+    rc = run.finish(timeout=120.0)
+    assert "FINALISING" in run.buffer
+    assert "NEVER INTERRUPTED" not in run.buffer
+    assert "Traceback" not in run.buffer and "Exception ignored" not in run.buffer, run.buffer
+    assert rc == 130 and "interrupted" in run.buffer
+    assert not out.exists() and visible_or_partial(tmp_path) == []

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import pickle
 import signal
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
@@ -75,7 +76,10 @@ def _child(tasks: Sequence[Callable[[], Any]], indices: Sequence[int], fd: int) 
     """Body of a forked child: run its tasks, send the pickled results, leave."""
     status = 1
     try:
+        # the parent's handlers would turn a signal into an exception here: die at once
         signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        sys.unraisablehook = sys.__unraisablehook__
         results = [tasks[i]() for i in indices]
         data = pickle.dumps(results, protocol=pickle.HIGHEST_PROTOCOL)
         with os.fdopen(fd, "wb") as pipe:

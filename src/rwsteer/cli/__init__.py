@@ -87,6 +87,14 @@ def _sigterm_as_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def _alarm_as_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt("interrupted while a finaliser ran")
+
+
+REDELIVERY_DELAY = 0.005
+"""Delay [s] after which an interrupt swallowed by a finaliser is raised again."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rwsteer`` console script; returns the exit status.
 
@@ -105,17 +113,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     def unraisable(hook_args: Any) -> None:
         # An interrupt that lands in a finaliser or weakref callback (matplotlib and
         # numpy free memory while a figure is drawn) would be printed as "Exception
-        # ignored in ..." and then lost: deliver it again to the main flow instead.
+        # ignored in ..." and then lost: deliver it again to the main flow instead. Not
+        # from here (a signal raised now would interrupt this hook itself) but from a
+        # one-shot timer a few milliseconds later, once the finaliser has returned; if
+        # that lands in a finaliser too, it comes back here and is re-armed.
         if isinstance(hook_args.exc_value, KeyboardInterrupt) and main_thread:
-            signal.raise_signal(signal.SIGINT)
+            if alarm is not None:
+                signal.setitimer(signal.ITIMER_REAL, REDELIVERY_DELAY)
+            else:  # pragma: no cover - no interval timers on this platform
+                signal.raise_signal(signal.SIGINT)
             return
         previous_hook(hook_args)
+
+    alarm = (
+        signal.signal(signal.SIGALRM, _alarm_as_interrupt)
+        if main_thread and hasattr(signal, "setitimer")
+        else None
+    )
 
     sys.unraisablehook = unraisable
     try:
         status = _main(argv)
     finally:
         sys.unraisablehook = previous_hook
+        if alarm is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, alarm)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         if argv is None and main_thread:
