@@ -61,14 +61,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.closed_loop import SATURATION_KNEE
 from ..models.linear import linearize
 from ..models.parameters import GRAVITY, ParameterError, Parameters
 from ..models.symbolic import rear_steer_sign
 from .catalog import FigureFormat, Metric
-from .maneuvers import MachineSetup, Signals, machine_setup, simulate
+from .maneuvers import MachineSetup, Signals, machine_setup, simulate, write_maneuver
 
 __all__ = [
     "ISO_3888_1_LENGTHS",
@@ -357,19 +356,15 @@ class LaneChangeResult:
     ) -> list[Path]:
         """Write ``lane_change.json``, ``lane_change.csv`` (the time series) and the
         figure ``lane_change.<fmt>``, staged and moved into place together."""
-        doc = self.to_json()
-        series = doc["series"]
-        header = list(series)
-        figs = render_figure(self.plot, formats) if formats else {}
-        with staged_output_dir(out_dir, force=force) as stage:
-            write_json(stage / "lane_change.json", doc)
-            write_csv(
-                stage / "lane_change.csv", header, zip(*(series[h] for h in header), strict=True)
-            )
-            for fmt, data in figs.items():
-                write_bytes(stage / f"lane_change.{fmt}", data)
-            names = sorted(p.name for p in stage.iterdir())
-        return [Path(out_dir) / n for n in names]
+        return write_maneuver(
+            out_dir,
+            name="lane_change",
+            figure="lane_change",
+            doc=self.to_json(),
+            plot=self.plot,
+            formats=formats,
+            force=force,
+        )
 
 
 PREVIEW_POINTS: Final = 20

@@ -18,8 +18,9 @@ The weave test is :mod:`rwsteer.studies.weave`, the double lane change
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Final
 
 import casadi as ca
@@ -27,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
+from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
 from ..design.methods import check_method, design
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models._casadi_call import evaluate_dense
@@ -48,6 +50,7 @@ __all__ = [
     "check_maneuver_design",
     "machine_setup",
     "simulate",
+    "write_maneuver",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -315,3 +318,28 @@ def simulate(
             f"angle passed {math.degrees(MAX_SIDESLIP):.0f} deg at t = {t[k]:.3g} s"
         )
     return Signals(t=t, values={n: np.asarray(Y[k], dtype=float) for k, n in enumerate(labels)})
+
+
+def write_maneuver(
+    out_dir: str | Path,
+    *,
+    name: str,
+    figure: str,
+    doc: Mapping[str, Any],
+    plot: Callable[[], Any],
+    formats: Sequence[str],
+    force: bool,
+) -> list[Path]:
+    """Write one manoeuvre's ``<name>.json`` (``doc``), ``<name>.csv`` (its ``"series"``
+    as columns) and the figure ``<figure>.<fmt>`` of ``plot`` for each format, staged and
+    moved into place together; returns the written paths, sorted."""
+    series = doc["series"]
+    header = list(series)
+    figs = render_figure(plot, formats) if formats else {}
+    with staged_output_dir(out_dir, force=force) as stage:
+        write_json(stage / f"{name}.json", doc)
+        write_csv(stage / f"{name}.csv", header, zip(*(series[h] for h in header), strict=True))
+        for fmt, data in figs.items():
+            write_bytes(stage / f"{figure}.{fmt}", data)
+        names = sorted(p.name for p in stage.iterdir())
+    return [Path(out_dir) / n for n in names]

@@ -42,13 +42,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _validate
-from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..errors import SimulationError
 from ..models._casadi_call import evaluate_dense
 from ..models.parameters import GRAVITY, ParameterError, Parameters
 from .catalog import WEAVE_AMPLITUDE, WEAVE_FREQUENCY, FigureFormat, Metric
-from .maneuvers import MachineSetup, Signals, machine_setup, simulate
+from .maneuvers import MachineSetup, Signals, machine_setup, simulate, write_maneuver
 
 __all__ = [
     "WEAVE_METRICS",
@@ -196,17 +195,15 @@ class WeaveResult:
     ) -> list[Path]:
         """Write ``weave.json``, ``weave.csv`` (the time series) and the loop figures
         ``weave_loops.<fmt>``, staged and moved into place together."""
-        doc = self.to_json()
-        series = doc["series"]
-        header = list(series)
-        figs = render_figure(self.plot_loops, formats) if formats else {}
-        with staged_output_dir(out_dir, force=force) as stage:
-            write_json(stage / "weave.json", doc)
-            write_csv(stage / "weave.csv", header, zip(*(series[h] for h in header), strict=True))
-            for fmt, data in figs.items():
-                write_bytes(stage / f"weave_loops.{fmt}", data)
-            names = sorted(p.name for p in stage.iterdir())
-        return [Path(out_dir) / n for n in names]
+        return write_maneuver(
+            out_dir,
+            name="weave",
+            figure="weave_loops",
+            doc=self.to_json(),
+            plot=self.plot_loops,
+            formats=formats,
+            force=force,
+        )
 
 
 # ---------------------------------------------------------------- the test

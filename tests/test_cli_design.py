@@ -33,6 +33,8 @@ from rwsteer.design import (
 )
 from rwsteer.models import Parameters, linearize, linearize_sweep
 
+from .cli import run
+
 FloatArray = NDArray[np.float64]
 REF = Parameters.reference()
 METHODS = ("emulation", "optimal-damping", "lqr", "feel-lqr")
@@ -56,12 +58,6 @@ MIRROR = np.diag([1.0, 1.0, -1.0, -1.0])  # θ → −θ between the conventions
 
 
 # ----------------------------------------------------------------- helpers
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def design_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, Any]:
     code, out, err = run(capsys, "design", "--json", *argv)
     assert code == 0, err

@@ -14,23 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from rwsteer.cli import main
 from rwsteer.studies import DESIGNS
 from rwsteer.studies.double_lane_change import LANE_CHANGE_METRICS
 from rwsteer.studies.maneuver_report import MANEUVER_FIGURES
 from rwsteer.studies.weave import WEAVE_METRICS
 
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rwsteer: error: "), err
-    return lines[0]
+from .cli import one_error_line, run
 
 
 def _linearize_parameter_keys(capsys: pytest.CaptureFixture[str]) -> list[str]:

@@ -8,20 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from rwsteer.cli import main
 from rwsteer.design import DEFAULT_REGION
 
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rwsteer: error: "), err
-    return lines[0]
+from .cli import one_error_line, run
 
 
 def test_bare_command_prints_usage_and_exits_2(capsys: pytest.CaptureFixture[str]) -> None:

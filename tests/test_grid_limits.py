@@ -43,6 +43,8 @@ from rwsteer.errors import ParameterError
 from rwsteer.models import Parameters
 from rwsteer.studies import speed_sweep
 
+from .cli import one_error_line
+
 ROOT = Path(__file__).resolve().parent.parent
 HUGE = "1:40:0.0001"  # the grid of the issue: 390 001 speeds
 HUGE_POINTS = 390_001
@@ -84,12 +86,6 @@ def run_measured(*argv: str) -> tuple[int, float, str]:
 linux_only = pytest.mark.skipif(
     sys.platform != "linux", reason="the peak is read from Linux's /proc/self/status"
 )
-
-
-def one_error_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rwsteer: error: "), err
-    return lines[0]
 
 
 def refusal_words(limit: GridLimit, n: int) -> list[str]:
