@@ -37,8 +37,8 @@ from rwsteer.models import (
     parameter_specs,
 )
 
+from .cli import one_error_line, run
 from .strategies import BANDS, DYNAMIC_INDEX
-from .test_cli_rules import one_error_line, run
 from .test_parameters import ALLOWED_TEXT, RANGES
 
 REF = Parameters.reference()
