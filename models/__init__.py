@@ -3,6 +3,13 @@
 The public API is flat: ``from rwsteer.models import Parameters, linearize``.
 """
 
+from .closed_loop import (
+    SATURATION_KNEE,
+    ClosedLoopModel,
+    SimulationError,
+    closed_loop_model,
+    soft_saturation,
+)
 from .handling import (
     Axle,
     characteristic_speed,
@@ -24,6 +31,8 @@ from .nonlinear import (
     tyre_force,
 )
 from .parameters import (
+    ACTUATOR_DEFAULTS,
+    ACTUATOR_SYMBOLS,
     BUILTIN_VEHICLES,
     DEFAULT_VEHICLE,
     GRAVITY,
@@ -61,14 +70,18 @@ from .symbolic import (
 )
 
 __all__ = [
+    "ACTUATOR_DEFAULTS",
+    "ACTUATOR_SYMBOLS",
     "BUILTIN_VEHICLES",
     "CONVENTIONS",
     "DEFAULT_VEHICLE",
     "GRAVITY",
     "INPUT_RANGES",
+    "SATURATION_KNEE",
     "STATE_UNITS",
     "SYSTEMS",
     "Axle",
+    "ClosedLoopModel",
     "Convention",
     "LinearModel",
     "LinearSweep",
@@ -78,6 +91,7 @@ __all__ = [
     "Parameters",
     "Range",
     "Sensors",
+    "SimulationError",
     "SteadyState",
     "SteadyStateError",
     "SymbolicSystem",
@@ -85,6 +99,7 @@ __all__ = [
     "characteristic_speed",
     "check_convention",
     "check_system",
+    "closed_loop_model",
     "critical_speed",
     "front_torque_gradient",
     "lateral_acceleration_gain",
@@ -100,6 +115,7 @@ __all__ = [
     "parameter_specs",
     "rear_steer_sign",
     "sensor_specs",
+    "soft_saturation",
     "sorted_poles",
     "spectral_abscissa",
     "steady_state",

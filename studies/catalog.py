@@ -129,6 +129,18 @@ METRICS: Final = (
         "the study's sample time (with one sample of delay the bound of "
         "rwsteer.design.passivity); b the physical damping, back-EMF included",
     ),
+    Metric(
+        "actuator_bandwidth_stable",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the loop stable; "
+        "at the speeds of the sampled-data metrics only",
+    ),
+    Metric(
+        "actuator_bandwidth_region",
+        "rad/s",
+        "slowest rear-servo bandwidth omega_A (sbw-actuator) keeping the poles in the "
+        "region; at the speeds of the sampled-data metrics only",
+    ),
 )
 """Columns of the study table, in order."""
 
