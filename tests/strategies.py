@@ -59,6 +59,11 @@ BANDS: dict[str, tuple[float, float]] = {
     "i_H": (2.0, 20.0),
     "i_M": (10.0, 2_000.0),
     "U_max": (12.0, 48.0),  # V
+    "omega_A": (2.0, 60.0),  # rad/s: slow hydraulic to fast electric servos
+    "zeta_A": (0.3, 1.5),
+    "rate_A": (0.1, 2.0),  # rad/s
+    "angle_A": (0.2, 1.0),  # rad
+    "I_max": (20.0, 200.0),  # A
 }
 """Closed band ``[low, high]`` of every directly drawn field (all but ``I_z``)."""
 
