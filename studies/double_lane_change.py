@@ -61,7 +61,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json
 from ..design.identification import IdentificationSettings
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..models.closed_loop import SATURATION_KNEE
@@ -76,6 +75,7 @@ from .maneuvers import (
     identification_summary,
     machine_setup,
     simulate,
+    write_maneuver,
 )
 
 __all__ = [
@@ -373,19 +373,15 @@ class LaneChangeResult:
     ) -> list[Path]:
         """Write ``lane_change.json``, ``lane_change.csv`` (the time series) and the
         figure ``lane_change.<fmt>``, staged and moved into place together."""
-        doc = self.to_json()
-        series = doc["series"]
-        header = list(series)
-        figs = render_figure(self.plot, formats) if formats else {}
-        with staged_output_dir(out_dir, force=force) as stage:
-            write_json(stage / "lane_change.json", doc)
-            write_csv(
-                stage / "lane_change.csv", header, zip(*(series[h] for h in header), strict=True)
-            )
-            for fmt, data in figs.items():
-                write_bytes(stage / f"lane_change.{fmt}", data)
-            names = sorted(p.name for p in stage.iterdir())
-        return [Path(out_dir) / n for n in names]
+        return write_maneuver(
+            out_dir,
+            name="lane_change",
+            figure="lane_change",
+            doc=self.to_json(),
+            plot=self.plot,
+            formats=formats,
+            force=force,
+        )
 
 
 PREVIEW_POINTS: Final = 20
