@@ -3,8 +3,8 @@
 Recursive least squares
 -----------------------
 :class:`RecursiveLeastSquares` is the textbook recursion with exponential forgetting
-(Åström & Wittenmark, *Adaptive Control*, 2nd ed., 1995, §2.2; Ljung, *System
-Identification*, 2nd ed., 1999, §11.2): for samples ``y_k = φ_kᵀ θ + e_k``,
+(Åström & Wittenmark, *Adaptive Control*, 2nd ed., 1995; Ljung, *System
+Identification*, 2nd ed., 1999): for samples ``y_k = φ_kᵀ θ + e_k``,
 
 ``K = P φ / (λ + φᵀ P φ)``,  ``θ ← θ + K (y − φᵀ θ)``,  ``P ← (P − K φᵀ P) / λ``,
 
