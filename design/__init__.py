@@ -39,6 +39,15 @@ from .export_c import (
     check_prefix,
     export_c,
 )
+from .feel_optimal import (
+    DEFAULT_BOX_SAMPLES,
+    DEFAULT_FREQUENCIES,
+    FeelOptimalOptions,
+    FeelOptimalResult,
+    FeelOptimalStats,
+    FeelOptimalWeights,
+    feel_optimal_design,
+)
 from .lqr import (
     FEEL_Q_SCALE,
     BrysonMaxima,
@@ -70,7 +79,9 @@ from .robust import (
 )
 
 __all__ = [
+    "DEFAULT_BOX_SAMPLES",
     "DEFAULT_DAMPING_RANGE",
+    "DEFAULT_FREQUENCIES",
     "DEFAULT_REGION",
     "EMULATION_LAWS",
     "EXPORT_METHODS",
@@ -87,6 +98,10 @@ __all__ = [
     "DesignOptions",
     "DesignResult",
     "EmulationLaw",
+    "FeelOptimalOptions",
+    "FeelOptimalResult",
+    "FeelOptimalStats",
+    "FeelOptimalWeights",
     "IntervalCertificate",
     "LqrBatchInfo",
     "Method",
@@ -116,6 +131,7 @@ __all__ = [
     "feasible_damping_intervals",
     "feel_lqr_design",
     "feel_lqr_weights",
+    "feel_optimal_design",
     "lqr",
     "lqr_batch",
     "lqr_design",

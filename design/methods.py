@@ -34,6 +34,7 @@ from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import Convention, check_convention
 from .damping import DampingSchedule, damping_schedule
 from .emulation import EmulationLaw, back_emf_damping, emulation_gains
+from .feel_optimal import feel_optimal_design
 from .lqr import FEEL_Q_SCALE, bryson_weights, feel_lqr_design, feel_lqr_weights, lqr_design
 from .regions import DEFAULT_REGION, PoleRegion
 
@@ -58,7 +59,9 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
-Method = Literal["emulation", "optimal-damping", "feel-emulation", "lqr", "feel-lqr"]
+Method = Literal[
+    "emulation", "optimal-damping", "feel-emulation", "feel-optimal", "lqr", "feel-lqr"
+]
 """Names of the design methods (``rwsteer design --method``, ``export-c --method``)."""
 
 METHODS: Final[tuple[Method, ...]] = get_args(Method)
@@ -121,6 +124,7 @@ class _Gains:
     Q: FloatArray | None = None
     R: FloatArray | None = None
     N: FloatArray | None = None
+    feasible: NDArray[np.bool_] | None = None
     settings: tuple[tuple[str, str], ...] = ()
     summary: str = ""
 
@@ -147,6 +151,9 @@ class MethodSpec:
         code rather than as an interpolated table).
     gains : callable
         ``(params, speeds, plant, options) -> gains`` (private contract).
+    full_refused : str
+        Why the method refuses ``full=True`` (the ``sbw-full`` plant); empty if it
+        designs on it.
     """
 
     name: Method
@@ -155,6 +162,7 @@ class MethodSpec:
     designs_for_region: bool
     closed_form: bool
     gains: GainFunction = field(repr=False)
+    full_refused: str = ""
 
 
 # ------------------------------------------------------------------ the methods
@@ -248,6 +256,41 @@ def _feel_emulation(
     )
 
 
+def _feel_optimal(
+    params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions
+) -> _Gains:
+    res = feel_optimal_design(params, v, region=o.region, convention=o.convention)
+    opts, w, st = res.options, res.weights, res.stats
+    return _Gains(
+        K=res.K,
+        feasible=res.region_feasible,
+        settings=(
+            (
+                "weights (torque, torque per lateral acceleration, effort, smoothness)",
+                f"{w.torque!r}, {w.acceleration!r}, {w.effort!r}, {w.smoothness!r}",
+            ),
+            ("torque-gradient tolerance", f"{opts.gradient_tolerance!r} (relative)"),
+            ("nominal design region", res.design_region.describe()),
+            (
+                "robust region",
+                f"{res.robust_region.describe()} for C_F, C_R within "
+                f"+-{opts.stiffness_box:g} (corners and {len(opts.box_samples)} samples)",
+            ),
+            ("frequency grid", f"{len(opts.frequencies)} points, 0-{max(opts.frequencies):g} Hz"),
+            (
+                "IPOPT",
+                f"{st.sweep_iterations} sweep + {st.iterations} joint iterations, "
+                f"{st.return_status}",
+            ),
+        ),
+        summary=(
+            f"feel-optimal schedule (CasADi/IPOPT) for {o.region.describe()}, robust "
+            f"{res.robust_region.describe()} over C_F, C_R +-{opts.stiffness_box:g}; "
+            f"verified at {int(res.region_feasible.sum())} of {len(res)} speeds"
+        ),
+    )
+
+
 def _lqr(params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions) -> _Gains:
     K, _, _ = lqr_design(params, v, full=o.full, convention=o.convention)
     Qb, Rb = bryson_weights(plant.states, params=params)
@@ -325,6 +368,21 @@ REGISTRY: Final[Mapping[Method, MethodSpec]] = MappingProxyType(
             closed_form=False,
             gains=_feel_emulation,
         ),
+        "feel-optimal": MethodSpec(
+            name="feel-optimal",
+            description=(
+                "feel-optimal schedule (IPOPT): front-steered feel, region with margin, "
+                "robust over a cornering-stiffness box"
+            ),
+            options=frozenset(),
+            designs_for_region=True,
+            closed_form=False,
+            gains=_feel_optimal,
+            full_refused=(
+                "its angle-imposed feel terms need the voltage and the driver torque to "
+                "act on the same row, which the winding current of sbw-full breaks"
+            ),
+        ),
         "lqr": MethodSpec(
             name="lqr",
             description="LQR with Bryson weights",
@@ -399,7 +457,10 @@ class DesignResult:
     in_region : numpy.ndarray
         ``(N,)`` bool: every pole in ``options.region``.
     region_feasible : numpy.ndarray or None
-        ``(N,)`` bool for ``optimal-damping``: some damping reaches the region.
+        ``(N,)`` bool for ``optimal-damping`` and ``feel-emulation`` (some damping
+        reaches the region) and ``feel-optimal`` (every constraint verified by
+        eigenvalues: nominal region, robust region over the stiffness box, torque
+        gradient).
     schedule : DampingSchedule or None
         The damping schedule of ``optimal-damping``.
     Q, R, N : numpy.ndarray or None
@@ -628,8 +689,11 @@ def design(
     method
         One of :data:`METHODS`: ``"emulation"`` (the explicit emulation law with a fixed
         ``damping``), ``"optimal-damping"`` (the emulation law with the smallest damping
-        putting the poles in ``region`` at each speed), ``"lqr"`` (Bryson weights) or
-        ``"feel-lqr"`` (LQR staying close to the emulation law with ``damping``).
+        putting the poles in ``region`` at each speed), ``"feel-emulation"`` (the
+        feel-matched law with its smallest damping), ``"feel-optimal"`` (the CasADi/
+        IPOPT schedule of :func:`rwsteer.design.feel_optimal_design` with its default
+        options), ``"lqr"`` (Bryson weights) or ``"feel-lqr"`` (LQR staying close to
+        the emulation law with ``damping``).
     params
         Machine parameters (plant and controller).
     speeds
@@ -648,7 +712,8 @@ def design(
         Emulation law with the ``K_B φ̇`` term (default on) for the emulation-based
         methods.
     full
-        Design on ``sbw-full`` (with the motor inductance; states ``+ [i]``).
+        Design on ``sbw-full`` (with the motor inductance; states ``+ [i]``);
+        ``feel-optimal`` refuses it.
     convention
         Rear-steering sign convention, ``"iso"`` or ``"paper"``.
 
@@ -660,8 +725,9 @@ def design(
     Raises
     ------
     ParameterError
-        Unknown method, bad speeds, region or option value, or an option the method
-        does not use (e.g. ``damping`` for ``lqr``).
+        Unknown method, bad speeds, region or option value, an option the method
+        does not use (e.g. ``damping`` for ``lqr``), or ``full=True`` for a method
+        that refuses it.
 
     Examples
     --------
@@ -680,6 +746,11 @@ def design(
     if not isinstance(full, bool | np.bool_):
         raise ParameterError(f"full = {full!r} is not allowed; allowed: True or False")
     conv = check_convention(convention)
+    if full and spec.full_refused:
+        raise ParameterError(
+            f"full = True is not allowed for method {m!r}: {spec.full_refused}; "
+            "allowed: full = False"
+        )
     v = validate_speeds(speeds)
     opts = _resolve_options(
         spec,
@@ -712,7 +783,13 @@ def design(
         A_cl=A_cl,
         poles=poles,
         in_region=region.contains_each(poles),
-        region_feasible=None if g.schedule is None else g.schedule.feasible,
+        region_feasible=(
+            g.feasible
+            if g.feasible is not None
+            else None
+            if g.schedule is None
+            else g.schedule.feasible
+        ),
         schedule=g.schedule,
         Q=g.Q,
         R=g.R,

@@ -20,6 +20,7 @@ COLORS: Final = {
     "emulation": "tab:orange",
     "optimal-damping": "tab:green",
     "feel-emulation": "tab:olive",
+    "feel-optimal": "tab:cyan",
     "lqr": "tab:red",
     "feel-lqr": "tab:purple",
 }

@@ -35,7 +35,8 @@ from rwsteer.models import Parameters, linearize, linearize_sweep
 
 FloatArray = NDArray[np.float64]
 REF = Parameters.reference()
-METHODS = ("emulation", "optimal-damping", "lqr", "feel-lqr")
+METHODS = ("emulation", "optimal-damping", "feel-optimal", "lqr", "feel-lqr")
+FULL_METHODS = ("emulation", "optimal-damping", "lqr", "feel-lqr")  # feel-optimal refuses --full
 # The schema of the issue, plus "options" (the design options used, defaults resolved),
 # which the one design entry point added.
 TOP_KEYS = {"method", "states", "input", "parameters", "region", "results", "options"}
@@ -166,8 +167,9 @@ def test_json_keys_are_those_of_the_issue(
     assert Parameters.from_mapping(doc["parameters"]) == REF
     assert doc["region"] == {"decay": 0.2, "damping_ratio": 0.2, "frequency": None}
     assert [r["speed"] for r in doc["results"]] == [10.0, 20.0]
-    # optimal-damping adds whether the region is reachable at all (issue: "say so").
-    extra = {"region_feasible"} if method == "optimal-damping" else set()
+    # optimal-damping adds whether the region is reachable at all (issue: "say so"),
+    # feel-optimal whether every constraint was verified at that speed.
+    extra = {"region_feasible"} if method in ("optimal-damping", "feel-optimal") else set()
     for row in doc["results"]:
         assert set(row) == ROW_KEYS | extra
         assert len(row["K"]) == 4
@@ -337,7 +339,7 @@ def test_frequency_limit_is_checked(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_full_plant_option(capsys: pytest.CaptureFixture[str]) -> None:
-    for method in METHODS:
+    for method in FULL_METHODS:
         doc = design_json(capsys, "--method", method, "--speed", "15", "--full", "--no-certify")
         assert doc["states"] == ["beta", "r", "phi_dot", "phi", "i"]
         row = doc["results"][0]
@@ -393,7 +395,7 @@ def test_paper_convention_mirrors_every_design(capsys: pytest.CaptureFixture[str
             np.testing.assert_allclose(
                 A_pap, MIRROR @ A_iso @ MIRROR, rtol=0, atol=1e-9 * float(np.linalg.norm(A_iso))
             )
-            if method == "lqr":
+            if method in ("lqr", "feel-optimal"):
                 assert r_iso["damping"] is None and r_pap["damping"] is None
             else:  # the same poles, so the same optimal damping (root-finding rounding)
                 assert r_pap["damping"] == pytest.approx(r_iso["damping"], rel=1e-9)

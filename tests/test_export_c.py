@@ -49,6 +49,7 @@ from rwsteer.design import (
     damping_schedule,
     emulation_gain_function,
     feel_lqr_design,
+    feel_optimal_design,
     lqr_design,
 )
 from rwsteer.design._c_templates import c_literal
@@ -74,7 +75,7 @@ needs_gcc = pytest.mark.skipif(
 )
 
 REF = Parameters.reference()
-METHODS = ("emulation", "optimal-damping", "lqr", "feel-lqr")
+METHODS = ("emulation", "optimal-damping", "feel-optimal", "lqr", "feel-lqr")
 REALS = ("double", "float")
 SPEEDS: FloatArray = 2.0 + 1.5 * np.arange(17, dtype=float)  # 2 .. 26 m/s, exact in float
 FEEL_DAMPING = 0.8  # N m s/rad; emulation uses the default (back-EMF) damping
@@ -215,6 +216,7 @@ def references() -> dict[str, FloatArray]:
         "lqr": lqr_design(REF, SPEEDS)[0],
         "feel-lqr": feel_lqr_design(REF, SPEEDS, damping=FEEL_DAMPING)[0],
         "optimal-damping": damping_schedule(REF, SPEEDS, DEFAULT_REGION).K,
+        "feel-optimal": feel_optimal_design(REF, SPEEDS).K,
     }
 
 

@@ -32,6 +32,7 @@ from rwsteer.design import (
     design,
     emulation_gains,
     feel_lqr_design,
+    feel_optimal_design,
     lqr_design,
 )
 from rwsteer.models import ParameterError, Parameters, linearize_sweep
@@ -52,6 +53,8 @@ def _reference_gains(method: str, p: Parameters, v: np.ndarray, **kw: object) ->
     if method == "feel-emulation":
         region = kw.get("region", DEFAULT_REGION)
         return damping_schedule(p, v, region, law="front-axle").K  # type: ignore[arg-type]
+    if method == "feel-optimal":
+        return feel_optimal_design(p, v, region=kw.get("region", DEFAULT_REGION)).K  # type: ignore[arg-type]
     if method == "lqr":
         return lqr_design(p, v)[0]
     return feel_lqr_design(p, v, damping=d)[0]
