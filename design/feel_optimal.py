@@ -974,32 +974,26 @@ def _regions_per_poly(
     return alpha, zeta, omega
 
 
-def _shift_needed(
-    ev: ComplexArray, alpha: FloatArray, zeta: FloatArray, omega: FloatArray
-) -> FloatArray:
-    """Smallest shift ``t >= 0`` per speed with every ``λ − t`` inside its region (1 %
-    inside), by bisection; ``ev`` ``(N, M, 4)``, the regions ``(N, M)``."""
+def _shift_needed(ev: ComplexArray, alpha: FloatArray, zeta: FloatArray) -> FloatArray:
+    """Smallest shift ``t >= 0`` per speed with every ``λ − t`` in its decay and sector
+    region (1 % inside), by bisection; ``ev`` ``(N, M, 4)``, the limits ``(N, M)``.
+
+    A frequency limit is left out: shifting the region to the right does not relax it.
+    """
 
     def inside(t: FloatArray) -> BoolArray:
         mu = ev - t[:, None, None]
-        a, z, w = alpha[..., None] * 1.01, zeta[..., None] * 1.01, omega[..., None] / 1.01
-        ok = (mu.real <= -a) & (-mu.real >= z * np.abs(mu)) & (np.abs(mu) <= w)
-        ok &= mu.real < 0
+        a, z = alpha[..., None] * 1.01, zeta[..., None] * 1.01
+        ok = (mu.real <= -a) & (-mu.real >= z * np.abs(mu)) & (mu.real < 0)
         out: BoolArray = np.all(ok, axis=(1, 2))
         return out
 
     N = ev.shape[0]
-    t = np.zeros(N)
-    todo = ~inside(t)
+    todo = ~inside(np.zeros(N))
     if not todo.any():
-        return t
+        return np.zeros(N)
     lo = np.zeros(N)
-    hi = np.ones(N)
-    for _ in range(60):
-        bad = todo & ~inside(hi)
-        if not bad.any():
-            break
-        hi[bad] *= 2.0
+    hi = np.maximum(np.abs(ev).max(axis=(1, 2)), 1.0) * 4.0 + 4.0 * alpha.max(axis=1)
     for _ in range(50):
         mid = 0.5 * (lo + hi)
         ok = inside(mid)
@@ -1018,7 +1012,7 @@ def _initial_point(
 
 
 def _variables_from_poles(ev: ComplexArray, K: FloatArray, d: _NlpData, feel: _Feel) -> FloatArray:
-    t = _shift_needed(ev, d.alpha, d.zeta, d.omega)
+    t = _shift_needed(ev, d.alpha, d.zeta)
     w0 = d.w0[:, None]
     F = _quadratic_factors(ev - t[:, None, None])  # (N, M, 4) in 1/s units
     b1, c1, b2, c2 = F[..., 0] / w0, F[..., 1] / w0**2, F[..., 2] / w0, F[..., 3] / w0**2
@@ -1300,6 +1294,55 @@ def _objective_terms(
     return out
 
 
+@dataclass(frozen=True)
+class _Verification:
+    nominal_margin: FloatArray
+    robust_margin: FloatArray
+    dense_margin: FloatArray
+    gradient: FloatArray
+    error: FloatArray
+    feasible: BoolArray
+
+
+def _verify(
+    pl: _Plants,
+    feel: _Feel,
+    mats: FloatArray,
+    K: FloatArray,
+    region: PoleRegion,
+    robust: PoleRegion,
+    options: FeelOptimalOptions,
+) -> _Verification:
+    """Check gains ``K`` ``(N, 4)`` by eigenvalues, whatever the solver reported.
+
+    The nominal loop against ``region`` itself, the loops at the designed box points
+    ``mats[:, 1:]`` and on a 5 × 5 grid of the box against ``robust``, and the torque
+    gradient by the study's steady-state formula against the tolerance.
+    """
+    ev = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :])
+    nominal = sorted_poles(ev[:, 0])
+    nominal_margin = region.distances(nominal).min(axis=1)
+    robust_margin = robust.distances(ev[:, 1:]).min(axis=(1, 2))
+    grid = np.linspace(-1.0, 1.0, _DENSE_GRID)
+    dense = _box_matrices(pl, np.array([(a, b) for a in grid for b in grid]), options.stiffness_box)
+    ev_d = np.linalg.eigvals(dense - pl.b[:, None, :, None] * K[:, None, None, :])
+    dense_margin = robust.distances(ev_d).min(axis=(1, 2))
+    A_cl = pl.A - pl.b[:, :, None] * K[:, None, :]
+    gradient = _static_gradient(A_cl, pl.e, pl.c_a)
+    error = gradient / (pl.sign * feel.ref_gradient) - 1.0
+    ok = (nominal_margin >= 0) & (robust_margin >= 0) & np.all(nominal.real < 0, axis=1)
+    ok &= np.all(ev[:, 1:].real < 0, axis=(1, 2))
+    ok &= np.abs(error) <= options.gradient_tolerance * (1 + _GRADIENT_SLACK) + _GRADIENT_SLACK
+    return _Verification(
+        nominal_margin=nominal_margin,
+        robust_margin=robust_margin,
+        dense_margin=dense_margin,
+        gradient=gradient,
+        error=error,
+        feasible=ok,
+    )
+
+
 # ----------------------------------------------------------------------- grids
 def _continuation_path(v: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
     """Speeds of the continuation sweep and the indices of the grid ``v`` in them.
@@ -1493,22 +1536,7 @@ def feel_optimal_design(
     Z = final.Z
     K = Z[:, :_NK] * feel.gain_scale
     shift = Z[:, _NK] * d.w0
-    # verification by eigenvalues, independent of the solver
-    ev = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :])
-    nominal = sorted_poles(ev[:, 0])
-    nominal_margin = region.distances(nominal).min(axis=1)
-    robust_margin = robust_region.distances(ev[:, 1:]).min(axis=(1, 2))
-    grid = np.linspace(-1.0, 1.0, _DENSE_GRID)
-    dense_pts = np.array([(a, b) for a in grid for b in grid])
-    dense = _box_matrices(pl, dense_pts, opts.stiffness_box)
-    ev_d = np.linalg.eigvals(dense - pl.b[:, None, :, None] * K[:, None, None, :])
-    dense_margin = robust_region.distances(ev_d).min(axis=(1, 2))
-    A_cl = pl.A - pl.b[:, :, None] * K[:, None, :]
-    gradient = _static_gradient(A_cl, pl.e, pl.c_a)
-    err = gradient / (pl.sign * feel.ref_gradient) - 1.0
-    ok = (nominal_margin >= 0) & (robust_margin >= 0)
-    ok &= np.abs(err) <= opts.gradient_tolerance * (1 + _GRADIENT_SLACK) + _GRADIENT_SLACK
-    ok &= np.all(nominal.real < 0, axis=1)
+    ver = _verify(pl, feel, mats, K, region, robust_region, opts)
     t4 = time.perf_counter()
     stats = FeelOptimalStats(
         sweep_iterations=sweep_iters,
@@ -1532,14 +1560,14 @@ def feel_optimal_design(
         robust_region=robust_region,
         options=opts,
         convention=conv,
-        torque_gradient=gradient[inv],
+        torque_gradient=ver.gradient[inv],
         reference_torque_gradient=feel.ref_gradient[inv],
-        gradient_error=err[inv],
-        nominal_margin=nominal_margin[inv],
-        robust_margin=robust_margin[inv],
-        dense_margin=dense_margin[inv],
+        gradient_error=ver.error[inv],
+        nominal_margin=ver.nominal_margin[inv],
+        robust_margin=ver.robust_margin[inv],
+        dense_margin=ver.dense_margin[inv],
         shift=np.maximum(shift, 0.0)[inv],
-        region_feasible=ok[inv],
+        region_feasible=ver.feasible[inv],
         objective=_objective_terms(K, feel, v, opts.weights),
         stats=stats,
         warm_start="feel-emulation" if given is None else "given",

@@ -1,0 +1,473 @@
+"""The feel-optimal design (``rwsteer.design.feel_optimal``, method ``feel-optimal``).
+
+References, all computed here independently of the code under test:
+
+* python-control for the closed loops: with the hand-wheel angle imposed, the driver
+  torque is the inverse of the free-control transfer ``θ / τ_D`` of the closed loop
+  ``A − bK`` (``control.evalfr``), the lateral acceleration per angle is
+  ``(a_y / τ_D) / (θ / τ_D)``, the characteristic polynomial vanishes at
+  ``control.poles`` and the zeros of ``θ / τ_D`` come from ``control.zeros``;
+* the study's steady-state torque gradient ``g / a_y,ss`` of the free loop under a
+  unit driver torque (written out below, as in ``studies/sweep.py``), and the closed
+  form ``t m g b / (l i_ST)`` of the front-steered column
+  (:func:`rwsteer.models.front_torque_gradient`);
+* :func:`numpy.roots` and :meth:`PoleRegion.contains` for the region conditions of
+  quadratics, :func:`numpy.polymul` for the factorisation;
+* eigenvalues of the closed loops on a fine grid of true stiffnesses for the targets.
+
+Tolerances. The angle-imposed responses are solutions of 5 × 5 complex systems and
+python-control's of 4 × 4 ones; over the drawn machines and gains their condition
+numbers stay below about 1e7, so ``1e-7`` relative to the sum of the magnitudes of the
+terms leaves a margin over ``cond · eps ≈ 2e-9``. The steady states are 4 × 4 real
+solves: ``1e-8`` relative, as in ``test_feel_emulation``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+from numpy.typing import NDArray
+
+from rwsteer.cli import main
+from rwsteer.design import (
+    DEFAULT_REGION,
+    FeelOptimalOptions,
+    FeelOptimalWeights,
+    PoleRegion,
+    bryson_weights,
+    design,
+    feel_optimal_design,
+)
+from rwsteer.design import feel_optimal as fo
+from rwsteer.design._linalg import adjugate_charpoly
+from rwsteer.models import (
+    GRAVITY,
+    ParameterError,
+    Parameters,
+    front_torque_gradient,
+    linearize_sweep,
+)
+from rwsteer.studies import DEFAULT_SPEEDS, SweepResult, speed_sweep
+
+from .strategies import physical_parameters, speeds
+
+FloatArray = NDArray[np.float64]
+REF = Parameters.reference()
+RESPONSE_RTOL = 1e-7  # see the module docstring
+STEADY_RTOL = 1e-8  # see the module docstring
+HALF = PoleRegion(decay=0.1, damping_ratio=0.1)  # the robust target of the issue
+
+unit = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False, allow_infinity=False)
+gain_draws = st.lists(unit, min_size=4, max_size=4)
+omegas = st.lists(
+    st.floats(min_value=0.05, max_value=30.0, allow_nan=False), min_size=1, max_size=4
+)
+
+
+def plant(p: Parameters, v: float, convention: str = "iso") -> dict[str, FloatArray]:
+    """The sbw matrices at one speed: A, the voltage and torque columns, θ and a_y rows."""
+    lm = linearize_sweep("sbw", [v], p, convention=convention)
+    c_theta = np.zeros(4)
+    c_theta[lm.states.index("phi")] = 1.0 / p.i_H
+    return {
+        "A": np.array(lm.A[0]),
+        "b": np.array(lm.B[0][:, lm.inputs.index("u")]),
+        "e": np.array(lm.B[0][:, lm.inputs.index("tau_D")]),
+        "c_theta": c_theta,
+        "c_a": np.array(lm.C[0][lm.outputs.index("a_y")]),
+    }
+
+
+def random_gain(p: Parameters, draw: list[float]) -> FloatArray:
+    """A gain of the size of the designs: up to a tenth of U_max per Bryson maximum."""
+    Q, _ = bryson_weights(("beta", "r", "phi_dot", "phi"), params=p)
+    return 0.1 * np.array(draw) * p.U_max * np.sqrt(np.diag(Q))
+
+
+def study_torque_gradient(pl: dict[str, FloatArray], K: FloatArray) -> float:
+    """``g / a_y,ss`` of the free loop ``A − bK`` under a unit driver torque (the study)."""
+    A_cl = pl["A"] - np.outer(pl["b"], K)
+    x = -np.linalg.solve(A_cl, pl["e"])
+    return GRAVITY / float(pl["c_a"] @ x)
+
+
+# ----------------------------------------------------------------- the claims
+@settings(max_examples=40, deadline=None)
+@given(p=physical_parameters(), v=speeds(1.0, 40.0), k1=gain_draws, k2=gain_draws, w=omegas)
+def test_angle_imposed_torque_is_affine_and_acceleration_independent_of_the_gain(
+    p: Parameters, v: float, k1: list[float], k2: list[float], w: list[float]
+) -> None:
+    pl = plant(p, v)
+    kappa = pl["b"][2] / pl["e"][2]
+    assert_allclose(pl["b"], kappa * pl["e"], rtol=1e-14, atol=0)  # both act on one row
+    omega = np.array(w)
+    X, T0, G = fo._angle_imposed(
+        pl["A"][None], pl["e"][None], pl["c_theta"][None], pl["c_a"][None], omega
+    )
+    for draw in (k1, k2):
+        K = random_gain(p, draw)
+        A_cl = pl["A"] - np.outer(pl["b"], K)
+        sys = control.ss(A_cl, pl["e"][:, None], np.vstack([pl["c_theta"], pl["c_a"]]), 0)
+        for j, wj in enumerate(omega):
+            H = np.asarray(control.evalfr(sys, 1j * wj)).ravel()  # [θ, a_y] per τ_D
+            assume(abs(H[0]) > 1e-12 and np.all(np.isfinite(H)))
+            T_ctl, G_ctl = 1.0 / H[0], H[1] / H[0]
+            T = T0[0, j] + kappa * (K @ X[0, j])
+            scale = abs(T0[0, j]) + abs(kappa) * float(np.abs(K) @ np.abs(X[0, j]))
+            assert abs(T - T_ctl) <= RESPONSE_RTOL * max(scale, abs(T_ctl))
+            # the lateral acceleration per imposed angle does not depend on K at all
+            assert abs(G[0, j] - G_ctl) <= RESPONSE_RTOL * max(abs(G_ctl), abs(G[0, j]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(p=physical_parameters(), v=speeds(1.0, 40.0), k1=gain_draws, k2=gain_draws)
+def test_theta_numerator_does_not_depend_on_the_gain(
+    p: Parameters, v: float, k1: list[float], k2: list[float]
+) -> None:
+    pl = plant(p, v)
+    zeros = []
+    for draw in (k1, k2):
+        K = random_gain(p, draw)
+        sys = control.ss(pl["A"] - np.outer(pl["b"], K), pl["e"][:, None], pl["c_theta"], 0)
+        zeros.append(np.sort_complex(np.asarray(control.zeros(sys))))
+    # the zeros are those of the machine with the steering held (2 of them)
+    held = np.sort_complex(np.linalg.eigvals(pl["A"][:2, :2]))
+    for z in zeros:
+        assert z.size == 2
+        assert_allclose(z, held, rtol=1e-8, atol=1e-8 * np.abs(held).max())
+
+
+@settings(max_examples=40, deadline=None)
+@given(p=physical_parameters(), v=speeds(1.0, 40.0), k=gain_draws)
+def test_characteristic_polynomial_is_affine_in_the_gain(
+    p: Parameters, v: float, k: list[float]
+) -> None:
+    pl = plant(p, v)
+    K = random_gain(p, k)
+    p0, X = adjugate_charpoly(pl["A"][None], pl["b"][None])
+    coef = p0[0].copy()
+    coef[:4] += K @ X[0]  # det(sI − A + bK) = det(sI − A) + K adj(sI − A) b
+    sys = control.ss(pl["A"] - np.outer(pl["b"], K), pl["e"][:, None], pl["c_theta"][None], 0)
+    poles = np.asarray(control.poles(sys))
+    # the size of the polynomial's terms at the spectral radius: eigenvalues carry an
+    # error of about eps times it, so p(λ) is zero to about eps times this
+    terms = np.polyval(np.abs(coef[::-1]), np.abs(poles).max())
+    for lam in poles:
+        assert abs(np.polyval(coef[::-1], lam)) <= 1e-9 * terms  # vanishes at every pole
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    p=physical_parameters(),
+    v=speeds(1.0, 40.0),
+    k1=gain_draws,
+    k2=gain_draws,
+    a=st.floats(-2.0, 3.0),
+    conv=st.sampled_from(["iso", "paper"]),
+)
+def test_torque_gradient_is_affine_in_the_gain(
+    p: Parameters, v: float, k1: list[float], k2: list[float], a: float, conv: str
+) -> None:
+    pl = plant(p, v, conv)
+    K1, K2 = random_gain(p, k1), random_gain(p, k2)
+    K3 = a * K1 + (1 - a) * K2
+    for K in (K1, K2, K3):
+        assume(np.linalg.cond(pl["A"] - np.outer(pl["b"], K)) < 1e8)
+    g1, g2, g3 = (study_torque_gradient(pl, K) for K in (K1, K2, K3))
+    # τ/a_y is affine in K: so is the gradient g τ / a_y
+    assert g3 == pytest.approx(
+        a * g1 + (1 - a) * g2, rel=STEADY_RTOL, abs=STEADY_RTOL * (abs(g1) + abs(g2))
+    )
+    # and the NLP's linear row predicts it: 1 + tg0 + tgK · Kt = ±g / g_ref
+    lin = fo._plants(p, np.array([v]), conv)
+    feel = fo._feel_terms(p, lin, FeelOptimalOptions())
+    for K, g in ((K1, g1), (K2, g2)):
+        row = 1.0 + feel.tg0[0] + feel.tgK[0] @ (K / feel.gain_scale)
+        ref = lin.sign * feel.ref_gradient[0]
+        scale = 1.0 + abs(feel.tg0[0]) + float(np.abs(feel.tgK[0]) @ np.abs(K / feel.gain_scale))
+        assert abs(row * ref - g) <= STEADY_RTOL * scale * abs(ref)
+
+
+@settings(max_examples=40, deadline=None)
+@given(p=physical_parameters(), v=speeds(1.0, 40.0))
+def test_reference_gradient_is_the_closed_form(p: Parameters, v: float) -> None:
+    pl = fo._plants(p, np.array([v]), "iso")
+    feel = fo._feel_terms(p, pl, FeelOptimalOptions())
+    # angle-imposed fws-column at ω = 0, against t m g b / (l i_ST)
+    assert_allclose(feel.ref_gradient[0], front_torque_gradient(p), rtol=STEADY_RTOL)
+
+
+# ----------------------------------------------------------------- factor conditions
+def conditions(b: float, c: float, alpha: float, zeta: float, omega: float) -> list[float]:
+    """The NLP's region conditions of ``s² + b s + c`` (all must be ``>= 0``)."""
+    out = [b - 2 * alpha, c - alpha * b + alpha**2, b * b - 4 * zeta**2 * c]
+    if math.isfinite(omega):
+        out += [omega**2 - c, 2 * omega - b, omega**2 - b * omega + c]
+    return out
+
+
+coefficient = st.floats(min_value=-30.0, max_value=30.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    b=coefficient,
+    c=coefficient,
+    alpha=st.floats(0.0, 3.0),
+    zeta=st.floats(0.0, 0.95),
+    omega=st.sampled_from([math.inf, 2.0, 6.0, 15.0]),
+)
+def test_quadratic_conditions_are_the_region(
+    b: float, c: float, alpha: float, zeta: float, omega: float
+) -> None:
+    assume(omega > alpha)
+    region = PoleRegion(decay=alpha, damping_ratio=zeta, frequency=omega)
+    roots = np.roots([1.0, b, c])
+    dist = region.distances(roots)
+    g = conditions(b, c, alpha, zeta, omega)
+    scale = 1.0 + abs(b) + abs(c) + omega**2 if math.isfinite(omega) else 1.0 + b * b + abs(c)
+    # away from the boundary (rounding of the roots decides exactly on it)
+    assume(np.all(np.abs(dist) > 1e-6) and all(abs(x) > 1e-9 * scale for x in g))
+    assert region.contains(roots) == all(x > 0 for x in g), (roots, g)
+
+
+roots_re = st.floats(min_value=-40.0, max_value=5.0, allow_nan=False)
+roots_im = st.floats(min_value=0.0, max_value=20.0, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    re=st.lists(roots_re, min_size=4, max_size=4),
+    im=st.lists(roots_im, min_size=2, max_size=2),
+    kind=st.integers(0, 2),
+)
+def test_quartic_factors_reproduce_the_polynomial(
+    re: list[float], im: list[float], kind: int
+) -> None:
+    # kind complex pairs, the other roots real
+    lam = [complex(re[i], im[i]) for i in range(kind)]
+    lam += [z.conjugate() for z in lam]
+    lam += [complex(x, 0.0) for x in re[kind : kind + 4 - 2 * kind]]
+    assume(all(abs(z.imag) > 1e-3 for z in lam[: 2 * kind]))
+    F = fo._quadratic_factors(np.array([lam]))[0]
+    quartic = np.poly(lam).real
+    prod = np.polymul([1.0, F[0], F[1]], [1.0, F[2], F[3]])
+    scale = np.poly(np.abs(lam)).real  # sizes of the coefficients' terms
+    assert np.all(np.abs(prod - quartic) <= 1e-12 * np.abs(scale) + 1e-300)
+    # each factor holds two of the roots: the quartic is in a region iff both are
+    for region in (DEFAULT_REGION, HALF, PoleRegion(decay=1.0, damping_ratio=0.5)):
+        a, z = region.decay, region.damping_ratio
+        both = all(x >= 0 for x in conditions(F[0], F[1], a, z, math.inf)) and all(
+            x >= 0 for x in conditions(F[2], F[3], a, z, math.inf)
+        )
+        d = region.distances(np.array(lam))
+        assume(np.all(np.abs(d) > 1e-6))
+        assert both == region.contains(np.array(lam))
+
+
+# ----------------------------------------------------------------- the reference machine
+@pytest.fixture(scope="module")
+def study() -> SweepResult:
+    """The default study's grid, the feel reference and feel-optimal (one design run)."""
+    return speed_sweep(REF, DEFAULT_SPEEDS, designs=["fws-column", "feel-optimal"])
+
+
+def test_targets_on_the_reference_machine(study: SweepResult) -> None:
+    m = study.designs["feel-optimal"].metrics
+    # the issue's targets, 1-40 m/s
+    assert np.nanmax(np.abs(m["feel_error"])) <= 2.0  # % torque-gradient error
+    assert bool(np.all(m["in_region"]))
+    assert np.nanmax(m["peak_voltage"]) <= REF.U_max  # 1 N m step within the supply
+    K = study.designs["feel-optimal"].K
+    assert K is not None
+    v = study.speeds
+    b = linearize_sweep("sbw", v, REF).B[:, :, 0]
+    # the nominal loop in the default region, independently of the study's flag
+    ev = np.linalg.eigvals(linearize_sweep("sbw", v, REF).A - b[:, :, None] * K[:, None, :])
+    assert DEFAULT_REGION.contains_each(ev).all()
+    # K fixed, every true stiffness of a fine grid over +-20 %: the half region
+    for cf in np.linspace(0.8, 1.2, 9):
+        for cr in np.linspace(0.8, 1.2, 9):
+            A = linearize_sweep("sbw", v, REF.replace(C_F=REF.C_F * cf, C_R=REF.C_R * cr)).A
+            poles = np.linalg.eigvals(A - b[:, :, None] * K[:, None, :])
+            assert HALF.contains_each(poles).all(), (cf, cr)
+
+
+def test_schedule_is_smooth(study: SweepResult) -> None:
+    K = study.designs["feel-optimal"].K
+    assert K is not None
+    Q, _ = bryson_weights(("beta", "r", "phi_dot", "phi"), params=REF)
+    Kt = K / (REF.U_max * np.sqrt(np.diag(Q)))  # Bryson-scaled, dimensionless
+    span = Kt.max(axis=0) - Kt.min(axis=0)
+    # no kink bigger than 5 % of a gain's range between neighbouring 0.1 m/s points,
+    # no step bigger than 5 % either (a table the export can interpolate)
+    assert np.all(np.abs(np.diff(Kt, 2, axis=0)) <= 0.05 * span)
+    assert np.all(np.abs(np.diff(Kt, axis=0)) <= 0.05 * span)
+
+
+def test_result_reports_the_verification(study: SweepResult) -> None:
+    res = feel_optimal_design(REF, [5.0, 5.5, 6.0, 11.0])
+    assert res.feasible and res.region_feasible.all()
+    assert np.all(res.nominal_margin >= 0) and np.all(res.robust_margin >= 0)
+    assert np.all(res.dense_margin >= 0) and np.all(res.shift == 0)
+    assert np.all(np.abs(res.gradient_error) <= 0.01 + 1e-6)
+    assert_allclose(res.reference_torque_gradient, front_torque_gradient(REF), rtol=STEADY_RTOL)
+    for k, v in enumerate(res.speeds):
+        g = study_torque_gradient(plant(REF, float(v)), res.K[k])
+        assert res.torque_gradient[k] == pytest.approx(g, rel=STEADY_RTOL)
+    assert res.stats.success and res.stats.joint and res.stats.iterations > 0
+    assert res.stats.sweep_iterations > 0 and res.stats.sweep_failures == 0
+    assert set(res.objective) == {"torque", "acceleration", "effort", "smoothness", "total"}
+    assert res.objective["total"] == pytest.approx(
+        sum(v for k, v in res.objective.items() if k != "total"), rel=1e-14
+    )
+    with pytest.raises(ValueError):
+        res.K[0, 0] = 1.0  # read-only
+
+
+# ----------------------------------------------------------------- honesty
+def test_verification_catches_a_corrupted_solution(monkeypatch: pytest.MonkeyPatch) -> None:
+    real_joint = fo._joint
+
+    def corrupted(*args: object, **kwargs: object) -> fo._Solution:
+        sol = real_joint(*args, **kwargs)  # type: ignore[arg-type]
+        Z = sol.Z.copy()
+        Z[1, 3] = -Z[1, 3] - 1.0  # the hand-wheel angle gain of the second speed
+        return fo._Solution(
+            Z=Z,
+            iterations=sol.iterations,
+            failures=sol.failures,
+            status=sol.status,
+            success=sol.success,
+            lam_g=sol.lam_g,
+            lam_x=sol.lam_x,
+        )
+
+    monkeypatch.setattr(fo, "_joint", corrupted)
+    res = feel_optimal_design(REF, [10.0, 10.5, 11.0])
+    assert res.stats.success  # the solver's word ...
+    assert res.region_feasible.tolist() == [True, False, True]  # ... is not taken
+    assert not res.feasible
+
+
+def test_impossible_region_is_reported_not_met() -> None:
+    region = PoleRegion(decay=5.0, damping_ratio=0.2)  # no gain reaches it robustly here
+    res = feel_optimal_design(REF, [10.0, 20.0], region=region)
+    assert not res.region_feasible.any() and not res.feasible
+    assert np.all(res.shift > 0)  # the smallest shift of the region the gains reach
+    # the returned point is the best-margin one: its margin is about minus the shift
+    # (1 % inside the shifted region when started, IPOPT's tolerance at the end)
+    assert np.all(res.nominal_margin < 0) and np.all(res.robust_margin < 0)
+    via = design("feel-optimal", REF, [10.0, 20.0], region=region)
+    assert via.region_feasible is not None and not via.region_feasible.any()
+    assert not via.in_region.any()
+
+
+def test_frequency_limit_is_designed_for() -> None:
+    region = PoleRegion(decay=0.2, damping_ratio=0.2, frequency=60.0)
+    res = feel_optimal_design(REF, [10.0, 12.0], region=region)
+    assert res.feasible
+    via = design("feel-optimal", REF, [10.0, 12.0], region=region)
+    assert np.all(np.abs(via.poles) <= 60.0 / 1.1 * (1 + 1e-9))  # with its margin
+    assert via.in_region.all()
+
+
+# ----------------------------------------------------------------- options and API
+def test_warm_start_restarts_at_a_given_schedule() -> None:
+    v = [10.0, 10.5, 11.0]
+    first = feel_optimal_design(REF, v)
+    again = feel_optimal_design(REF, v, warm_start=first.K)
+    assert again.warm_start == "given" and first.warm_start == "feel-emulation"
+    assert again.stats.sweep_iterations == 0 and again.stats.iterations > 0
+    assert again.feasible
+    # the same local optimum: the objective to 1e-5 (IPOPT stops at 1e-8 on the scaled
+    # optimality conditions, and the objective is flat along the combination of K_beta
+    # and K_r that the kinematics tie together at low speed), the gains to 1e-3
+    assert again.objective["total"] == pytest.approx(first.objective["total"], rel=1e-5)
+    assert_allclose(again.K, first.K, rtol=1e-3, atol=1e-3 * np.abs(first.K).max())
+    with pytest.raises(ParameterError, match=r"warm_start has shape \(2, 4\); allowed: \(3, 4\)"):
+        feel_optimal_design(REF, v, warm_start=first.K[:2])
+
+
+def test_speeds_in_any_order() -> None:
+    sorted_ = feel_optimal_design(REF, [10.0, 11.0])
+    mixed = feel_optimal_design(REF, [11.0, 10.0, 11.0])
+    assert mixed.speeds.tolist() == [11.0, 10.0, 11.0]
+    # the same sorted problem underneath: identical numbers
+    assert np.array_equal(mixed.K, sorted_.K[[1, 0, 1]])
+
+
+def test_continuation_path_covers_the_grid() -> None:
+    path, at = fo._continuation_path(np.array([10.0, 25.0]))
+    assert path[0] == fo.CONTINUATION_START and np.all(
+        np.diff(path) <= fo.CONTINUATION_STEP + 1e-12
+    )
+    assert path[at].tolist() == [10.0, 25.0]
+    dense, at2 = fo._continuation_path(DEFAULT_SPEEDS)
+    assert np.array_equal(dense, DEFAULT_SPEEDS) and np.array_equal(
+        at2, np.arange(DEFAULT_SPEEDS.size)
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"gradient_tolerance": 0.0}, r"gradient_tolerance = 0\.0 is not allowed"),
+        ({"gradient_tolerance": 1.5}, r"gradient_tolerance = 1\.5 is not allowed"),
+        ({"region_margin": -0.1}, r"region_margin = -0\.1 is not allowed"),
+        ({"robust_fraction": 0.0}, r"robust_fraction = 0\.0 is not allowed"),
+        ({"stiffness_box": 1.0}, r"stiffness_box = 1\.0 is not allowed"),
+        ({"box_samples": [(0.0, 2.0)]}, r"box_samples = .* allowed: up to 16 pairs"),
+        ({"frequencies": [1.0, 0.5]}, r"frequencies = .* strictly increasing"),
+        ({"frequencies": []}, r"frequencies = .* at least one frequency"),
+        ({"joint": 1}, r"joint = 1; allowed: True or False"),
+        ({"penalty": 0.0}, r"penalty = 0\.0 is not allowed"),
+        ({"max_iterations": 0}, r"max_iterations = 0 is not allowed"),
+        ({"weights": {"torque": 1.0}}, r"weights = .* expected a rwsteer FeelOptimalWeights"),
+    ],
+)
+def test_options_are_validated(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ParameterError, match=message):
+        FeelOptimalOptions(**kwargs)  # type: ignore[arg-type]
+
+
+def test_weights_are_validated() -> None:
+    with pytest.raises(ParameterError, match=r"FeelOptimalWeights\.effort = -1\.0"):
+        FeelOptimalWeights(effort=-1.0)
+    with pytest.raises(ParameterError, match=r"all 0; allowed: at least one of them > 0"):
+        FeelOptimalWeights(torque=0.0, acceleration=0.0, effort=0.0)
+    w = FeelOptimalWeights()
+    assert w.as_dict() == {"torque": 1.0, "acceleration": 1.0, "effort": 1.0, "smoothness": 1.0}
+
+
+def test_region_margin_must_leave_a_region() -> None:
+    with pytest.raises(ParameterError, match=r"damping_ratio \* \(1 \+ region_margin\) < 1"):
+        feel_optimal_design(REF, [10.0], region=PoleRegion(damping_ratio=0.95))
+
+
+def test_design_registry_entry() -> None:
+    v = [10.0, 10.5]
+    res = design("feel-optimal", REF, v)
+    direct = feel_optimal_design(REF, v)
+    assert np.array_equal(res.K, direct.K)
+    assert res.region_feasible is not None and res.region_feasible.tolist() == [True, True]
+    assert res.damping is None and res.schedule is None
+    doc = res.to_json(certify=False)
+    assert all(row["region_feasible"] is True for row in doc["results"])
+    with pytest.raises(
+        ParameterError, match=r"full = True is not allowed for method 'feel-optimal': .*sbw-full"
+    ):
+        design("feel-optimal", REF, v, full=True)
+
+
+def test_cli_refuses_the_full_plant(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["design", "--method", "feel-optimal", "--speed", "10", "--full"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "full = True is not allowed for method 'feel-optimal'" in err[0]
