@@ -756,9 +756,11 @@ def export_c(
     method
         ``"emulation"`` (the explicit law with a fixed ``damping``; CasADi-generated
         gain), ``"optimal-damping"`` (the emulation law with the smallest damping that
-        puts the poles in ``region`` at each speed), ``"lqr"`` (Bryson weights) or
-        ``"feel-lqr"`` (LQR staying close to the emulation law with ``damping``); the
-        last three as gain tables.
+        puts the poles in ``region`` at each speed), ``"feel-emulation"`` (the
+        feel-matched law with its smallest damping), ``"feel-optimal"`` (the
+        CasADi/IPOPT schedule of :func:`rwsteer.design.feel_optimal_design`), ``"lqr"``
+        (Bryson weights) or ``"feel-lqr"`` (LQR staying close to the emulation law with
+        ``damping``); all but the first as gain tables.
     params
         Machine parameters (plant and controller).
     out_dir
@@ -772,7 +774,8 @@ def export_c(
         ``feel-lqr``; :func:`rwsteer.design.back_emf_damping` when omitted. Not used by
         the other methods (giving it raises).
     region
-        Pole region of ``optimal-damping``: a :class:`PoleRegion`, or the text form
+        Pole region of the methods that design for one (``optimal-damping``,
+        ``feel-emulation``, ``feel-optimal``): a :class:`PoleRegion`, or the text form
         ``"decay=S,damping_ratio=Z,frequency=W"`` whose keys override :data:`DEFAULT_REGION`
         (the others keep its values); :data:`DEFAULT_REGION` when omitted. Only
         for ``optimal-damping`` (giving it otherwise raises).

@@ -952,6 +952,7 @@ class _NlpData:
     """Numeric parameters, bounds and normalisation of every speed."""
 
     layout: _Layout
+    speeds: FloatArray
     P: FloatArray  # (N, n_p)
     w0: FloatArray  # (N,) frequency scale [1/s]
     alpha: FloatArray  # (N, M) decay per polynomial [1/s]
@@ -1122,6 +1123,7 @@ def _nlp_data(
     ubg = np.r_[np.zeros(layout.n_eq), tol, np.full(n_sec, np.inf)]
     return _NlpData(
         layout=layout,
+        speeds=v,
         P=P,
         w0=w0,
         alpha=alpha,
@@ -1180,11 +1182,16 @@ def _sweep(
             out, st = cold(x0=Z0[0], p=d.P[0], lam_x0=np.zeros(nz), lam_g0=np.zeros(ng), **common)
         else:
             Kp = Z[k - 1, :_NK]
+            # predictor: the gains extrapolated linearly from the last two speeds
+            Kx = Kp
+            if k >= 2:
+                h = (d.speeds[k] - d.speeds[k - 1]) / (d.speeds[k - 1] - d.speeds[k - 2])
+                Kx = Kp + h * (Kp - Z[k - 2, :_NK])
             x0 = _variables_from_poles(
                 np.linalg.eigvals(
-                    mats[k] - pl.b[k][None, :, None] * (Kp * feel.gain_scale)[None, None, :]
+                    mats[k] - pl.b[k][None, :, None] * (Kx * feel.gain_scale)[None, None, :]
                 )[None],
-                (Kp * feel.gain_scale)[None],
+                (Kx * feel.gain_scale)[None],
                 _row(d, k),
                 feel,
             )[0]
@@ -1211,6 +1218,7 @@ def _row(d: _NlpData, k: int) -> _NlpData:
     """The data of speed ``k`` alone (for the per-speed initial point)."""
     return _NlpData(
         layout=d.layout,
+        speeds=d.speeds[k : k + 1],
         P=d.P[k : k + 1],
         w0=d.w0[k : k + 1],
         alpha=d.alpha[k : k + 1],
@@ -1407,6 +1415,7 @@ def _grid_data(
     )
     return _NlpData(
         layout=d.layout,
+        speeds=v,
         P=P,
         w0=d.w0[idx],
         alpha=d.alpha[idx],
