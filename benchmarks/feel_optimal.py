@@ -50,7 +50,8 @@ def naive_per_speed(params: Parameters, v: np.ndarray) -> dict[str, Any]:
     K0 = np.array(damping_schedule(params, v, nominal, law="front-axle").K)
     d = fo._nlp_data(mats, pl, feel, v, K0, nominal, robust, opts)
     Z0 = fo._initial_point(mats, pl, K0, d, feel)
-    solver = fo._Buffered(fo._solver(d.layout, 1, False, opts.tolerance, opts.max_iterations))
+    one = ((d.layout.n_poly,), d.layout.disk)
+    solver = fo._Buffered(fo._solver(*one, False, opts.tolerance, opts.max_iterations))
     Z = np.empty_like(Z0)
     iters = fails = 0
     nz, ng = d.layout.n_z, d.layout.n_g

@@ -57,16 +57,24 @@ fail (``region_feasible``).
 
 **Solution.** The per-speed pieces are CasADi ``Function`` s with the plant data as
 parameters; the derivatives (gradient, sparse Jacobian, upper-triangular Hessian of
-the Lagrangian) are built once per speed in SX and ``map``-ped over the grid, and the
-block-diagonal sparsity is restored with ``sparsity_cast``, so building the NLP does
-not grow with the grid. The solve has two stages: a *continuation sweep* (one small
-IPOPT NLP per speed in increasing speed, the smoothness term towards the previous
-speed's gains, each warm-started, primal and dual, from the previous speed; the first
-from the ``feel-emulation`` law), then *one* NLP over all speeds with the exact
-smoothness coupling, warm-started from the sweep. The sweep is what makes the joint
-solve converge: from the ``feel-emulation`` law directly the joint NLP on the default
-grid needs several hundred iterations (each line search is global, so the hardest
-speed sets the step for all) and may end in a worse local optimum.
+the Lagrangian) are built once per speed in SX and ``map``-ped over the speeds, and
+the block-diagonal sparsity is restored with ``sparsity_cast``, so building the NLP
+does not grow with the grid. The solve has two stages:
+
+1. a *continuation sweep* on evenly spaced speeds from 1 m/s (at most 0.5 m/s apart):
+   one small IPOPT NLP per speed in increasing speed, the smoothness term towards the
+   previous speed's gains, each warm-started (primal and dual) from the previous
+   speed's solution extrapolated linearly; the first from the ``feel-emulation`` law;
+2. *one* NLP over the grid with the exact smoothness coupling, started from the
+   sweep's gains and multipliers interpolated to the grid, with an active set of box
+   points per speed (the nominal loop and the box points near their region; a point
+   that comes near its region is added and the NLP solved again; the others are
+   checked by eigenvalues), which keeps its KKT system about a third of the size.
+
+Why: the problem is not convex and each interior-point line search is global (the
+hardest speed sets the step for all), so from the ``feel-emulation`` law directly the
+joint NLP on the default grid needs 225 iterations and ends in a worse local optimum;
+one NLP per speed jumps between local optima from speed to speed.
 """
 
 from __future__ import annotations
@@ -141,8 +149,13 @@ CONTINUATION_START: Final = 1.0
 the lowest grid speed if that is lower."""
 
 CONTINUATION_STEP: Final = 0.5
-"""Largest speed step [m/s] of the continuation sweep (speeds are inserted into wider
-gaps of the grid; only the grid speeds are returned)."""
+"""Largest speed step [m/s] of the continuation sweep."""
+
+ACTIVE_ROUNDS: Final = 6
+"""Rounds of the joint NLP's active set of box points (see ``_joint_active``)."""
+
+_P_POLY: Final = 35
+"""Parameters of one plant polynomial (see :meth:`_Layout.n_p`)."""
 
 _N_SCALED: Final = 22
 """Leading parameters of a speed that carry its speed weight: ``H``, ``g``, ``c`` and
@@ -861,52 +874,100 @@ def _ipopt_options(tolerance: float, max_iterations: int, warm: bool) -> dict[st
     return opts
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=16)
 def _solver(
-    layout: _Layout, N: int, warm: bool, tolerance: float, max_iterations: int
+    counts: tuple[int, ...], disk: bool, warm: bool, tolerance: float, max_iterations: int
 ) -> ca.Function:
-    """IPOPT over ``N`` speeds (parameters: every speed's data, then ``N − 1``
-    smoothness weights). Cached: the plant data are parameters."""
-    fg, grad, jac, hess = _stage_functions(layout)
-    nz, npar, ng = layout.n_z, layout.n_p, layout.n_g
-    x = ca.MX.sym("x", nz * N)
-    pv = ca.MX.sym("p", npar * N + N - 1)
-    Z = ca.reshape(x, nz, N)
-    Pm = ca.reshape(pv[: npar * N], npar, N)
-    f_k, g_k = fg.map(N)(Z, Pm)
-    _, gr = grad.map(N)(Z, Pm)
-    _, Jm = jac.map(N)(Z, Pm)
+    """IPOPT over ``len(counts)`` speeds, speed ``k`` with ``counts[k]`` plant polynomials.
+
+    The speeds with the same count form a group whose per-speed functions are mapped
+    together; the variables, parameters and constraints are stored group after group
+    (ascending count, speeds in increasing order within a group). The parameters end
+    with the ``N − 1`` smoothness weights of the gaps in speed order. Cached: the plant
+    data are parameters, only this structure is built.
+    """
+    N = len(counts)
+    groups = _groups(counts)
+    layouts = {m: _Layout(n_poly=m, disk=disk) for m, _ in groups}
+    nx = sum(layouts[m].n_z * len(ks) for m, ks in groups)
+    npar = sum(layouts[m].n_p * len(ks) for m, ks in groups)
+    ngt = sum(layouts[m].n_g * len(ks) for m, ks in groups)
+    x = ca.MX.sym("x", nx)
+    pv = ca.MX.sym("p", npar + N - 1)
     lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", ng * N)
-    Hm = hess.map(N, [False, False, True, False], [False])(Z, Pm, lam_f, ca.reshape(lam_g, ng, N))
-    J = ca.sparsity_cast(Jm, ca.diagcat(*([jac.sparsity_out(1)] * N)))
-    Hl = ca.sparsity_cast(Hm, ca.diagcat(*([hess.sparsity_out(0)] * N)))
-    f = ca.sum2(f_k)
+    lam_g = ca.MX.sym("lam_g", ngt)
+    fs, gs, grs, Js, Hs, Ks = [], [], [], [], [], []
+    ox = op = og = 0
+    for m, ks in groups:
+        lay, n = layouts[m], len(ks)
+        fg, grad, jac, hess = _stage_functions(lay)
+        Z = ca.reshape(x[ox : ox + lay.n_z * n], lay.n_z, n)
+        Pm = ca.reshape(pv[op : op + lay.n_p * n], lay.n_p, n)
+        Lg = ca.reshape(lam_g[og : og + lay.n_g * n], lay.n_g, n)
+        f_k, g_k = fg.map(n)(Z, Pm)
+        fs.append(ca.sum2(f_k))
+        gs.append(ca.vec(g_k))
+        grs.append(grad.map(n)(Z, Pm)[1])
+        Js.append(ca.sparsity_cast(jac.map(n)(Z, Pm)[1], ca.diagcat(*([jac.sparsity_out(1)] * n))))
+        Hm = hess.map(n, [False, False, True, False], [False])(Z, Pm, lam_f, Lg)
+        Hs.append(ca.sparsity_cast(Hm, ca.diagcat(*([hess.sparsity_out(0)] * n))))
+        Ks.append(Z[:_NK, :])
+        ox += lay.n_z * n
+        op += lay.n_p * n
+        og += lay.n_g * n
+    f = sum(fs[1:], fs[0])
+    Hl = ca.diagcat(*Hs)
     if N > 1:
-        ws = pv[npar * N :]
-        Kt = Z[:_NK, :]
+        # the smoothness, in speed order: where each speed's gains are in x
+        pos = np.empty(N, dtype=int)  # column of speed k in horzcat(Ks)
+        start = np.empty(N, dtype=int)  # index in x of speed k's first gain
+        col = base = 0
+        for m, ks in groups:
+            nz = layouts[m].n_z
+            for i, k in enumerate(ks):
+                pos[k] = col + i
+                start[k] = base + i * nz
+            col += len(ks)
+            base += nz * len(ks)
+        Kall = ca.horzcat(*Ks)
+        Kt = Kall[:, pos.tolist()]
+        ws = pv[npar:]
         dK = Kt[:, 1:] - Kt[:, :-1]
         f = f + ca.sum2(ws.T * ca.sum1(dK**2))
         wd = ca.repmat(ws.T, _NK, 1) * dK
         zero = ca.MX.zeros(_NK, 1)
-        gK = 2 * (ca.horzcat(zero, wd) - ca.horzcat(wd, zero))
-        gr = gr + ca.vertcat(gK, ca.MX.zeros(nz - _NK, N))
-        n = nz * N
-        diag = [k * nz + i for k in range(N) for i in range(_NK)]
+        gK = 2 * (ca.horzcat(zero, wd) - ca.horzcat(wd, zero))  # speed order
+        inv = np.argsort(pos)  # speed of each column of Kall
+        gK_all = gK[:, inv.tolist()]
+        col = 0
+        for gi, (m, ks) in enumerate(groups):
+            nz = layouts[m].n_z
+            grs[gi] = grs[gi] + ca.vertcat(
+                gK_all[:, col : col + len(ks)], ca.MX.zeros(nz - _NK, len(ks))
+            )
+            col += len(ks)
         wpad = ca.vertcat(0, ws, 0)
-        dvals = ca.vec(ca.repmat((2 * (wpad[:-1] + wpad[1:])).T, _NK, 1))
-        rows = [k * nz + i for k in range(N - 1) for i in range(_NK)]
-        cols = [(k + 1) * nz + i for k in range(N - 1) for i in range(_NK)]
-        ovals = ca.vec(ca.repmat(-2 * ws.T, _NK, 1))
-        Hs = ca.MX(ca.Sparsity.triplet(n, n, diag, diag), dvals) + ca.MX(
-            ca.Sparsity.triplet(n, n, rows, cols), ovals
-        )
-        Hl = Hl + lam_f * Hs
-    g = ca.vec(g_k)
+        dvals = 2 * (wpad[:-1] + wpad[1:])  # (N,) speed order
+        rows, cols, vals = [], [], []
+        for k in range(N):
+            for i in range(_NK):
+                rows.append(int(start[k] + i))
+                cols.append(int(start[k] + i))
+                vals.append(dvals[k])
+        for k in range(N - 1):
+            for i in range(_NK):
+                a, b = int(start[k] + i), int(start[k + 1] + i)
+                rows.append(min(a, b))
+                cols.append(max(a, b))
+                vals.append(-2 * ws[k])
+        order = np.lexsort((np.array(rows), np.array(cols)))  # column-major, as CasADi
+        sp = ca.Sparsity.triplet(nx, nx, [rows[i] for i in order], [cols[i] for i in order])
+        Hl = Hl + lam_f * ca.MX(sp, ca.vertcat(*[vals[i] for i in order]))
+    g = ca.vertcat(*gs)
+    gr = ca.vertcat(*[ca.vec(x_) for x_ in grs])
+    J = ca.diagcat(*Js)
     opts = _ipopt_options(tolerance, max_iterations, warm)
-    opts["grad_f"] = ca.Function(
-        "nlp_grad_f", [x, pv], [f, ca.vec(gr)], ["x", "p"], ["f", "grad_f_x"]
-    )
+    opts["grad_f"] = ca.Function("nlp_grad_f", [x, pv], [f, gr], ["x", "p"], ["f", "grad_f_x"])
     opts["jac_g"] = ca.Function("nlp_jac_g", [x, pv], [g, J], ["x", "p"], ["g", "jac_g_x"])
     opts["hess_lag"] = ca.Function(
         "nlp_hess_l",
@@ -916,6 +977,11 @@ def _solver(
         ["triu_hess_gamma_x_x"],
     )
     return ca.nlpsol("feel_optimal", "ipopt", {"x": x, "p": pv, "f": f, "g": g}, opts)
+
+
+def _groups(counts: tuple[int, ...]) -> list[tuple[int, list[int]]]:
+    """``(count, speeds)`` per distinct count, ascending; speeds in increasing order."""
+    return [(m, [k for k, c in enumerate(counts) if c == m]) for m in sorted(set(counts))]
 
 
 class _Buffered:
@@ -1168,8 +1234,9 @@ def _sweep(
 ) -> _Solution:
     """Continuation in speed: one small NLP per speed, each from the previous one."""
     N = Z0.shape[0]
-    cold = _Buffered(_solver(d.layout, 1, False, options.tolerance, options.max_iterations))
-    warm = _Buffered(_solver(d.layout, 1, True, options.tolerance, options.max_iterations))
+    one = ((d.layout.n_poly,), d.layout.disk)
+    cold = _Buffered(_solver(*one, False, options.tolerance, options.max_iterations))
+    warm = _Buffered(_solver(*one, True, options.tolerance, options.max_iterations))
     ng, nz = d.layout.n_g, d.layout.n_z
     Z = np.empty((N, nz))
     LG = np.empty((N, ng))
@@ -1232,36 +1299,163 @@ def _row(d: _NlpData, k: int) -> _NlpData:
     )
 
 
+def _subset(layout: _Layout, sel: list[int]) -> tuple[list[int], list[int], list[int]]:
+    """Indices of the variables, parameters and constraints of the polynomials ``sel``
+    (in order, the nominal ``0`` first) within one speed's full ``layout``."""
+    M = layout.n_poly
+    per = (layout.n_in - 1) // M  # inequalities per polynomial
+    z = list(range(_NK + 1)) + [_NK + 1 + 4 * j + i for j in sel for i in range(4)]
+    p = list(range(_N_SCALED + 5)) + [
+        _N_SCALED + 5 + _P_POLY * j + i for j in sel for i in range(_P_POLY)
+    ]
+    g = [4 * j + i for j in sel for i in range(4)] + [4 * M]
+    g += [4 * M + 1 + per * j + i for j in sel for i in range(per)]
+    return z, p, g
+
+
 def _joint(
     d: _NlpData,
     Z0: FloatArray,
     options: FeelOptimalOptions,
     lam: tuple[FloatArray, FloatArray] | None,
+    sel: list[list[int]] | None = None,
 ) -> _Solution:
-    """The NLP over all speeds, from ``Z0`` (with multipliers when given)."""
+    """The NLP over all speeds with the polynomials ``sel[k]`` at speed ``k`` (all by
+    default), from ``Z0`` (with multipliers when given).
+
+    Returns the full per-speed variables: the polynomials left out keep their values
+    from ``Z0`` (and zero multipliers).
+    """
     N = Z0.shape[0]
-    S = _Buffered(_solver(d.layout, N, lam is not None, options.tolerance, options.max_iterations))
-    pv = np.r_[d.P.ravel(), d.smooth]
-    out, st = S(
-        x0=Z0.ravel(),
-        p=pv,
-        lbx=np.tile(d.lbx, N),
-        ubx=np.tile(d.ubx, N),
-        lbg=np.tile(d.lbg, N),
-        ubg=np.tile(d.ubg, N),
-        lam_x0=np.zeros(d.layout.n_z * N) if lam is None else lam[1].ravel(),
-        lam_g0=np.zeros(d.layout.n_g * N) if lam is None else lam[0].ravel(),
+    M = d.layout.n_poly
+    sel = [list(range(M))] * N if sel is None else sel
+    counts = tuple(len(s_) for s_ in sel)
+    S = _Buffered(
+        _solver(counts, d.layout.disk, lam is not None, options.tolerance, options.max_iterations)
     )
+    idx = [_subset(d.layout, s_) for s_ in sel]
+    order = [k for _, ks in _groups(counts) for k in ks]
+    LG = np.zeros((N, d.layout.n_g)) if lam is None else lam[0]
+    LX = np.zeros((N, d.layout.n_z)) if lam is None else lam[1]
+
+    def gather(rows: FloatArray, which: int) -> FloatArray:
+        return np.concatenate([rows[k][idx[k][which]] for k in order])
+
+    def gather_one(row: FloatArray, which: int) -> FloatArray:
+        return np.concatenate([row[idx[k][which]] for k in order])
+
+    out, st = S(
+        x0=gather(Z0, 0),
+        p=np.r_[gather(d.P, 1), d.smooth],
+        lbx=gather_one(d.lbx, 0),
+        ubx=gather_one(d.ubx, 0),
+        lbg=gather_one(d.lbg, 2),
+        ubg=gather_one(d.ubg, 2),
+        lam_x0=gather(LX, 0),
+        lam_g0=gather(LG, 2),
+    )
+    Z = Z0.copy()
+    lam_x = np.zeros((N, d.layout.n_z))
+    lam_g = np.zeros((N, d.layout.n_g))
+    ox = og = 0
+    for k in order:
+        zi, _, gi = idx[k]
+        Z[k, zi] = out["x"][ox : ox + len(zi)]
+        lam_x[k, zi] = out["lam_x"][ox : ox + len(zi)]
+        lam_g[k, gi] = out["lam_g"][og : og + len(gi)]
+        ox += len(zi)
+        og += len(gi)
     ok = bool(st["success"])
     return _Solution(
-        Z=out["x"].reshape(N, d.layout.n_z),
+        Z=Z,
         iterations=int(st["iter_count"]),
         failures=0 if ok else 1,
         status=str(st["return_status"]),
         success=ok,
-        lam_g=out["lam_g"].reshape(N, -1),
-        lam_x=out["lam_x"].reshape(N, -1),
+        lam_g=lam_g,
+        lam_x=lam_x,
     )
+
+
+def _box_margins(
+    mats: FloatArray, pl: _Plants, K: FloatArray, d: _NlpData
+) -> tuple[FloatArray, ComplexArray]:
+    """Signed distance [1/s] of every polynomial's poles to its own region, ``(N, M)``,
+    and the poles ``(N, M, 4)``."""
+    ev = np.asarray(
+        np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
+    )
+    margin = np.empty(d.alpha.shape)
+    for j in range(d.alpha.shape[1]):
+        a, z, w = d.alpha[0, j], d.zeta[0, j], d.omega[0, j]
+        region = PoleRegion(decay=a, damping_ratio=z, frequency=w)
+        margin[:, j] = region.distances(ev[:, j]).min(axis=1)
+    return margin, ev
+
+
+def _joint_active(
+    d: _NlpData,
+    Z0: FloatArray,
+    options: FeelOptimalOptions,
+    lam: tuple[FloatArray, FloatArray] | None,
+    mats: FloatArray,
+    pl: _Plants,
+    feel: _Feel,
+) -> _Solution:
+    """The NLP over all speeds with an active set of box points per speed.
+
+    Each speed starts with the nominal polynomial and the box points closer than
+    :func:`_active_margin` to their region at ``Z0``; after each solve the box points
+    that came within a quarter of it are added and the NLP is solved again from the
+    last solution, until none is added (at most :data:`ACTIVE_ROUNDS` rounds; then every
+    point of the speeds still adding one). The left-out points are far inside their
+    region, so the result is the NLP's with every point, at a fraction of the cost:
+    the joint KKT system factorises in blocks of about a third of the size.
+    """
+    N, M = Z0.shape[0], d.layout.n_poly
+    tau = _active_margin(d)
+    margin, _ = _box_margins(mats, pl, Z0[:, :_NK] * feel.gain_scale, d)
+    sel = [[0] + [j for j in range(1, M) if margin[k, j] < tau] for k in range(N)]
+    for k in range(N):
+        if len(sel[k]) == 1 and M > 1:
+            sel[k].append(1 + int(np.argmin(margin[k, 1:])))
+    iterations, Z, lam_now = 0, Z0, lam
+    sol: _Solution | None = None
+    for rounds in range(ACTIVE_ROUNDS + 1):
+        sol = _joint(d, Z, options, lam_now, sel)
+        iterations += sol.iterations
+        K = sol.Z[:, :_NK] * feel.gain_scale
+        margin, ev = _box_margins(mats, pl, K, d)
+        grown = []
+        for k in range(N):
+            new = [j for j in range(M) if j not in sel[k] and margin[k, j] < 0.25 * tau]
+            if new:
+                sel[k] = list(range(M)) if rounds >= ACTIVE_ROUNDS - 1 else sorted(sel[k] + new)
+                grown.append(k)
+        if not grown or rounds == ACTIVE_ROUNDS:
+            break
+        # restart the grown speeds from the poles at the current gains (consistent
+        # factors and shift for every polynomial), the others where they are
+        fresh = _variables_from_poles(ev, K, d, feel)
+        Z = sol.Z.copy()
+        Z[grown] = fresh[grown]
+        lam_now = (sol.lam_g, sol.lam_x)
+    if sol is None:  # pragma: no cover - the loop runs at least once
+        raise RuntimeError("internal error: no joint solve")
+    return _Solution(
+        Z=sol.Z,
+        iterations=iterations,
+        failures=sol.failures,
+        status=sol.status,
+        success=sol.success,
+        lam_g=sol.lam_g,
+        lam_x=sol.lam_x,
+    )
+
+
+def _active_margin(d: _NlpData) -> float:
+    """Box points closer than this to their region [1/s] are in the active set."""
+    return max(0.5 * float(d.alpha[:, 1:].max(initial=0.0)), 0.02)
 
 
 # ----------------------------------------------------------------------- verification
@@ -1352,8 +1546,17 @@ def _verify(
 
 
 # ----------------------------------------------------------------------- grids
-def _continuation_path(v: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
-    """Speeds of the continuation sweep and the indices of the grid ``v`` in them.
+def _continuation_path(v: FloatArray) -> FloatArray:
+    """Speeds of the continuation sweep before the joint NLP: evenly spaced from
+    :data:`CONTINUATION_START` (or the lowest grid speed, if lower) to the highest grid
+    speed, with steps of at most :data:`CONTINUATION_STEP`."""
+    start, stop = min(float(v[0]), CONTINUATION_START), float(v[-1])
+    n = max(math.ceil((stop - start) / CONTINUATION_STEP - 1e-9), 0) + 1
+    return np.linspace(start, stop, n) if n > 1 else np.array([stop])
+
+
+def _continuation_grid(v: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
+    """The sweep's speeds without the joint NLP, and the indices of the grid in them.
 
     The grid (sorted, distinct), preceded by :data:`CONTINUATION_START` when it starts
     above it, with equally spaced speeds inserted into every gap wider than
@@ -1367,6 +1570,13 @@ def _continuation_path(v: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
     path = np.concatenate(parts)
     path[np.searchsorted(path, v)] = v  # the grid speeds exactly
     return path, np.searchsorted(path, v)
+
+
+def _interpolate(v: FloatArray, path: FloatArray, rows: FloatArray) -> FloatArray:
+    """Rows ``(len(path), m)`` given on ``path``, linearly interpolated to ``v``."""
+    if path.size == 1:
+        return np.repeat(rows, v.size, axis=0)
+    return np.stack([np.interp(v, path, rows[:, i]) for i in range(rows.shape[1])], axis=1)
 
 
 def _take_plants(pl: _Plants, idx: NDArray[np.intp]) -> _Plants:
@@ -1495,52 +1705,68 @@ def feel_optimal_design(
     given = None
     if warm_start is not None:
         given = _validate.finite_array("warm_start", warm_start, shape=(v_in.size, _NK))[first]
-    # the continuation path: the grid, started at CONTINUATION_START and with no step
-    # above CONTINUATION_STEP, so that every grid picks the same branch
-    path, at = (v, np.arange(v.size)) if given is not None else _continuation_path(v)
-    pl = _plants(P, path, conv)
-    feel = _feel_terms(P, pl, opts)
-    mats = _box_matrices(pl, _box_points(opts), opts.stiffness_box)
-    if given is None:
-        sched = damping_schedule(P, path, design_region, law="front-axle", convention=conv)
-        K0 = np.array(sched.K)
-    else:
-        K0 = given
-    d = _nlp_data(mats, pl, feel, path, K0, design_region, robust_region, opts)
-    Z0 = _initial_point(mats, pl, K0, d, feel)
-    t1 = time.perf_counter()
+    joint = opts.joint or given is not None
+
+    def problem(grid: FloatArray, K0: FloatArray | None) -> tuple[Any, ...]:
+        """Plant data, feel terms, box matrices and NLP data on ``grid``; the NLP is
+        normalised at ``K0`` (the feel-emulation law when None)."""
+        pl = _plants(P, grid, conv)
+        feel = _feel_terms(P, pl, opts)
+        mats = _box_matrices(pl, _box_points(opts), opts.stiffness_box)
+        if K0 is None:
+            K0 = damping_schedule(P, grid, design_region, law="front-axle", convention=conv).K
+        K0 = np.array(K0)
+        d = _nlp_data(mats, pl, feel, grid, K0, design_region, robust_region, opts)
+        return pl, feel, mats, K0, d
+
     sweep_iters = sweep_fail = 0
     lam: tuple[FloatArray, FloatArray] | None = None
     final: _Solution | None = None
-    if given is None:
-        sw = _sweep(d, Z0, opts, mats, pl, feel)
-        sweep_iters, sweep_fail = sw.iterations, sw.failures
-        final = sw
-        Z0, lam = sw.Z, (sw.lam_g, sw.lam_x)
-    # the grid's own data: the path's rows at the grid speeds, the speed average and
-    # the smoothness of the grid
-    scale = _speed_weights(v) / _speed_weights(path)[at]
-    d = _grid_data(d, at, scale, v, opts)
-    pl, feel, mats = _take_plants(pl, at), _take_feel(feel, at), mats[at]
-    Z0 = Z0[at]
-    if final is not None:
-        final = _Solution(
-            Z=final.Z[at],
-            iterations=final.iterations,
-            failures=final.failures,
-            status=final.status,
-            success=final.success,
-            lam_g=final.lam_g[at],
-            lam_x=final.lam_x[at],
+    if given is not None:  # straight to the joint NLP
+        pl, feel, mats, K0, d = problem(v, given)
+        Z0 = _initial_point(mats, pl, K0, d, feel)
+        t1 = t2 = time.perf_counter()
+    elif joint:
+        # the sweep on a uniform path from CONTINUATION_START (every grid follows the
+        # same branch), interpolated to the grid as the joint NLP's primal-dual start
+        path = _continuation_path(v)
+        pl_p, feel_p, mats_p, K0_p, d_p = problem(path, None)
+        pl, feel, mats, _, d = problem(v, None)
+        t1 = time.perf_counter()
+        sw = _sweep(
+            d_p, _initial_point(mats_p, pl_p, K0_p, d_p, feel_p), opts, mats_p, pl_p, feel_p
         )
-    if lam is not None:
-        lam = (lam[0][at] * scale[:, None], lam[1][at] * scale[:, None])
-    t2 = time.perf_counter()
-    joint = opts.joint or given is not None
+        sweep_iters, sweep_fail = sw.iterations, sw.failures
+        K_p = sw.Z[:, :_NK] * feel_p.gain_scale
+        Z0 = _initial_point(mats, pl, _interpolate(v, path, K_p), d, feel)
+        # the multipliers carry the speed weight of their speed's objective
+        scale = _speed_weights(v) / np.interp(v, path, _speed_weights(path))
+        lam = (
+            _interpolate(v, path, sw.lam_g) * scale[:, None],
+            _interpolate(v, path, sw.lam_x) * scale[:, None],
+        )
+        t2 = time.perf_counter()
+    else:
+        # the sweep alone, on the grid with the path's speeds inserted into wide gaps
+        path, at = _continuation_grid(v)
+        pl, feel, mats, K0, d = problem(path, None)
+        t1 = time.perf_counter()
+        sw = _sweep(d, _initial_point(mats, pl, K0, d, feel), opts, mats, pl, feel)
+        sweep_iters, sweep_fail = sw.iterations, sw.failures
+        final = _Solution(
+            Z=sw.Z[at], iterations=sw.iterations, failures=sw.failures, status=sw.status,
+            success=sw.success, lam_g=sw.lam_g[at], lam_x=sw.lam_x[at],
+        )  # fmt: skip
+        scale = _speed_weights(v) / _speed_weights(path)[at]
+        d = _grid_data(d, at, scale, v, opts)
+        pl, feel, mats = _take_plants(pl, at), _take_feel(feel, at), mats[at]
+        t2 = time.perf_counter()
     iters = 0
-    if joint or final is None:
-        final = _joint(d, Z0, opts, lam)
+    if joint:
+        final = _joint_active(d, Z0, opts, lam, mats, pl, feel)
         iters = final.iterations
+    if final is None:  # pragma: no cover - one of the branches above sets it
+        raise RuntimeError("internal error: no solution")
     t3 = time.perf_counter()
     Z = final.Z
     K = Z[:, :_NK] * feel.gain_scale

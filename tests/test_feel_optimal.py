@@ -404,16 +404,27 @@ def test_speeds_in_any_order() -> None:
     assert np.array_equal(mixed.K, sorted_.K[[1, 0, 1]])
 
 
-def test_continuation_path_covers_the_grid() -> None:
-    path, at = fo._continuation_path(np.array([10.0, 25.0]))
-    assert path[0] == fo.CONTINUATION_START and np.all(
-        np.diff(path) <= fo.CONTINUATION_STEP + 1e-12
-    )
-    assert path[at].tolist() == [10.0, 25.0]
-    dense, at2 = fo._continuation_path(DEFAULT_SPEEDS)
-    assert np.array_equal(dense, DEFAULT_SPEEDS) and np.array_equal(
-        at2, np.arange(DEFAULT_SPEEDS.size)
-    )
+def test_continuation_paths() -> None:
+    # before the joint NLP: evenly spaced from 1 m/s, whatever the grid's own speeds
+    path = fo._continuation_path(np.array([10.0, 25.0]))
+    assert path[0] == fo.CONTINUATION_START and path[-1] == 25.0
+    steps = np.diff(path)
+    assert np.all(steps <= fo.CONTINUATION_STEP + 1e-12)
+    assert_allclose(steps, steps[0], rtol=1e-12)  # evenly spaced
+    assert np.array_equal(fo._continuation_path(np.array([0.5, 3.0]))[[0, -1]], [0.5, 3.0])
+    # without it: the grid itself, with speeds inserted into the wide gaps
+    grid, at = fo._continuation_grid(np.array([10.0, 25.0]))
+    assert grid[0] == fo.CONTINUATION_START and grid[at].tolist() == [10.0, 25.0]
+    assert np.all(np.diff(grid) <= fo.CONTINUATION_STEP + 1e-12)
+    dense, at2 = fo._continuation_grid(DEFAULT_SPEEDS)
+    assert np.array_equal(dense, DEFAULT_SPEEDS)
+    assert np.array_equal(at2, np.arange(DEFAULT_SPEEDS.size))
+
+
+def test_sweep_alone_meets_the_constraints() -> None:
+    res = feel_optimal_design(REF, [10.0, 10.5, 11.0], options=FeelOptimalOptions(joint=False))
+    assert res.feasible and not res.stats.joint and res.stats.iterations == 0
+    assert res.stats.sweep_iterations > 0
 
 
 @pytest.mark.parametrize(
