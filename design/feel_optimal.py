@@ -73,7 +73,7 @@ does not grow with the grid. The solve has two stages:
 
 Why: the problem is not convex and each interior-point line search is global (the
 hardest speed sets the step for all), so from the ``feel-emulation`` law directly the
-joint NLP on the default grid needs 225 iterations and ends in a worse local optimum;
+joint NLP on the default grid needs 594 iterations and ends in a worse local optimum;
 one NLP per speed jumps between local optima from speed to speed.
 """
 
