@@ -785,7 +785,9 @@ class _Layout:
 
 
 @lru_cache(maxsize=4)
-def _stage_functions(layout: _Layout) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+def _stage_functions(
+    layout: _Layout,
+) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function, ca.Function]:
     """One speed's objective and constraints and their derivatives (SX).
 
     Variables ``z = [Kt (4), t, (β₁, γ₁, β₂, γ₂) per polynomial]``, all normalised:
@@ -842,8 +844,11 @@ def _stage_functions(layout: _Layout) -> tuple[ca.Function, ca.Function, ca.Func
     lam_f = ca.SX.sym("lam_f")
     lam_g = ca.SX.sym("lam_g", gg.numel())
     hess = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, gg), z)[0])
+    # the objective and the constraints apart: IPOPT evaluates them separately, and a
+    # mapped call computes every output of its function
     return (
-        ca.Function("feel_stage", [z, p], [f, gg]),
+        ca.Function("feel_stage_f", [z, p], [f]),
+        ca.Function("feel_stage_g", [z, p], [gg]),
         ca.Function("feel_stage_grad", [z, p], [f, ca.gradient(f, z)]),
         ca.Function("feel_stage_jac", [z, p], [gg, ca.jacobian(gg, z)]),
         ca.Function("feel_stage_hess", [z, p, lam_f, lam_g], [hess]),
@@ -900,13 +905,12 @@ def _solver(
     ox = op = og = 0
     for m, ks in groups:
         lay, n = layouts[m], len(ks)
-        fg, grad, jac, hess = _stage_functions(lay)
+        f_fn, g_fn, grad, jac, hess = _stage_functions(lay)
         Z = ca.reshape(x[ox : ox + lay.n_z * n], lay.n_z, n)
         Pm = ca.reshape(pv[op : op + lay.n_p * n], lay.n_p, n)
         Lg = ca.reshape(lam_g[og : og + lay.n_g * n], lay.n_g, n)
-        f_k, g_k = fg.map(n)(Z, Pm)
-        fs.append(ca.sum2(f_k))
-        gs.append(ca.vec(g_k))
+        fs.append(ca.sum2(f_fn.map(n)(Z, Pm)))
+        gs.append(ca.vec(g_fn.map(n)(Z, Pm)))
         grs.append(grad.map(n)(Z, Pm)[1])
         Js.append(ca.sparsity_cast(jac.map(n)(Z, Pm)[1], ca.diagcat(*([jac.sparsity_out(1)] * n))))
         Hm = hess.map(n, [False, False, True, False], [False])(Z, Pm, lam_f, Lg)
