@@ -24,6 +24,7 @@ __all__ = [
     "cmake_lists",
     "emulation_source",
     "header",
+    "observer_source",
     "table_source",
 ]
 
@@ -110,15 +111,20 @@ def header(
     n_speeds: int | None,
     emulation: tuple[float, float] | None,
     version: str,
+    observer: tuple[float, int, int] | None = None,
 ) -> str:
     """The public header ``<prefix>.h``.
 
     Parameters
     ----------
     n_speeds
-        Length of the gain table (numeric designs), ``None`` for the emulation law.
+        Length of the gain (or observer) table, ``None`` for the emulation law without
+        an observer.
     emulation
         ``(C_F_hat, damping)`` nominal values of the emulation law, ``None`` otherwise.
+    observer
+        ``(sample_time, delay, n)`` of the output-feedback step (``n`` observer states),
+        ``None`` without it.
     """
     U = prefix.upper()
     lines: list[str] = []
@@ -193,6 +199,8 @@ def header(
             f"int {prefix}_emulation_voltage({real} speed, {real} C_F_hat, {real} damping,"
             f" const {real} x[4], {real} u_max, {real} *u);"
         )
+    if observer is not None:
+        lines.extend(_observer_header(prefix, real, *observer).splitlines())
     add("")
     add("#ifdef __cplusplus")
     add('} /* extern "C" */')
@@ -200,6 +208,63 @@ def header(
     add("")
     add(f"#endif /* {guard} */")
     return "\n".join(lines) + "\n"
+
+
+_OBSERVER_HEADER = """
+/* ------------------------------------------------------------------------------
+ * Output feedback for the ECU: a Kalman filter of the sideslip and the driver's
+ * torque, sampled every ${U}_SAMPLE_TIME seconds, and the gain above.
+ * ------------------------------------------------------------------------------ */
+#define ${U}_SAMPLE_TIME $T /* call ${P}_step exactly once every this many seconds */
+#define ${U}_DELAY $D /* computation delay [samples] the controller was built for */
+#define ${U}_N_OBSERVER $N /* observer states: beta, r, phi_dot, phi, tau_D */
+
+/* Measurements of one sample. SI units: speed [m/s], yaw_rate [rad/s], lat_acc [m/s^2]
+ * at the centre of gravity, hw_angle [rad], hw_rate [rad/s]; ISO 8855 signs (yaw rate
+ * and lateral acceleration positive to the left, hand wheel positive turned left).
+ * hw_angle is the hand-wheel angle theta = phi / i_H (phi the motor shaft angle),
+ * hw_rate its rate; speed schedules the gains (clamped to [SPEED_MIN, SPEED_MAX]). */
+typedef struct { $R speed, yaw_rate, lat_acc, hw_angle, hw_rate; } ${P}_meas;
+
+/* Controller state: private, change it only through ${P}_reset and ${P}_step.
+ * x: the a priori estimate of [beta, r, phi_dot, phi, tau_D] for the next call;
+ * u_held: the voltage applied until the next call (delay 1); speed: the last valid
+ * clamped speed [m/s]. One state per controller; the functions keep nothing else. */
+typedef struct { $R x[$N]; $R u_held; $R speed; } ${P}_state;
+
+/* Zero estimate (straight running, no torque), zero held voltage. Call before the
+ * first step and whenever the hand-wheel loop is (re)started. NULL is ignored. */
+void ${P}_reset(${P}_state *s);
+
+/* One sample: corrects the estimate with *y, writes the motor voltage *u [V]
+ * (|u| <= u_max, u_max > 0) and predicts the state for the next call. $WHEN
+ * Returns 0 or an OR of SPEED_CLAMPED and SATURATED; NONFINITE (a NaN or infinite
+ * measurement or u_max): *u = 0 and the state is not updated with the sample, only
+ * predicted one sample ahead; BAD_ARG (s or u NULL: nothing is done; y NULL or
+ * u_max <= 0: *u = 0, the state predicted as for NONFINITE). */
+int ${P}_step(${P}_state *s, const ${P}_meas *y, $R u_max, $R *u);
+"""
+
+
+def _observer_header(prefix: str, real: str, sample_time: float, delay: int, n: int) -> str:
+    when = (
+        "Apply *u at once and\n * hold it until the next call."
+        if delay == 0
+        else (
+            "Apply *u at the next\n * sample (one sample of computation delay) and hold "
+            "it for one sample."
+        )
+    )
+    return _subst(
+        _OBSERVER_HEADER,
+        P=prefix,
+        U=prefix.upper(),
+        R=real,
+        T=c_literal(sample_time, real),
+        D=str(delay),
+        N=str(n),
+        WHEN=when,
+    )
 
 
 _COMMON = """\
@@ -258,13 +323,16 @@ static int ${P}_apply(const $R K[4], const $R x[4], $R u_max, $R *u, int status)
 """
 
 _TABLE = """\
-/* Gain table: linear interpolation in speed, clamped to the grid's ends. */
+/* Gain table: v K(v) interpolated linearly in speed (exact for gains that are constant
+   or proportional to 1/v), clamped to the grid's ends. */
 static int ${P}_lookup($R speed, $R K[4])
 {
     size_t lo = 0u;
     size_t hi = ${U}_N_SPEEDS - 1u;
     size_t j;
     $R t;
+    $R v_lo;
+    $R v_hi;
     if (!(speed > ${P}_speed_grid[0])) {
         for (j = 0u; j < 4u; ++j) {
             K[j] = ${P}_gain_table[0][j];
@@ -286,9 +354,12 @@ static int ${P}_lookup($R speed, $R K[4])
             hi = mid;
         }
     }
-    t = (speed - ${P}_speed_grid[lo]) / (${P}_speed_grid[hi] - ${P}_speed_grid[lo]);
+    v_lo = ${P}_speed_grid[lo];
+    v_hi = ${P}_speed_grid[hi];
+    t = (speed - v_lo) / (v_hi - v_lo);
     for (j = 0u; j < 4u; ++j) {
-        K[j] = ${P}_gain_table[lo][j] + t * (${P}_gain_table[hi][j] - ${P}_gain_table[lo][j]);
+        K[j] = ((1 - t) * v_lo * ${P}_gain_table[lo][j] + t * v_hi * ${P}_gain_table[hi][j])
+               / speed;
     }
     return ${U}_STATUS_OK;
 }
@@ -544,3 +615,391 @@ def cmake_lists(*, prefix: str, emulation: bool) -> str:
         "  endif()\n"
         "endif()\n"
     )
+
+
+# ---------------------------------------------------------------- the output feedback
+def _entries(n: int) -> list[tuple[str, tuple[int, ...]]]:
+    """Every observer matrix entry in table order: Phi (row-major), Gamma, M, C."""
+    out: list[tuple[str, tuple[int, ...]]] = []
+    out += [("Phi", (i, j)) for i in range(n) for j in range(n)]
+    out += [("Gamma", (i,)) for i in range(n)]
+    out += [("M", (i, j)) for i in range(n) for j in range(4)]
+    out += [("C", (i, j)) for i in range(4) for j in range(n)]
+    return out
+
+
+def _entry_name(name: str, idx: tuple[int, ...]) -> str:
+    return name + "".join(f"[{k}]" for k in idx)
+
+
+class _Coefficients:
+    """C expressions of the observer entries: ``p[k]`` for an entry that varies with the
+    speed (interpolated into ``p``), the literal for a constant one, None for a zero."""
+
+    def __init__(self, mats: dict[str, np.ndarray], real: str) -> None:
+        self.real = real
+        self.mats = mats
+        self.varying: list[tuple[str, tuple[int, ...]]] = []
+        self.expr: dict[tuple[str, tuple[int, ...]], str | None] = {}
+        n = int(mats["Phi"].shape[1])
+        flat = {k: np.asarray(m, dtype=float).reshape(m.shape[0], -1) for k, m in mats.items()}
+        for name, idx in _entries(n):
+            col = flat[name][:, int(np.ravel_multi_index(idx, mats[name].shape[1:]))]
+            if np.all(col == col[0]):
+                self.expr[(name, idx)] = None if col[0] == 0.0 else c_literal(col[0], real)
+            else:
+                self.expr[(name, idx)] = f"p[{len(self.varying)}]"
+                self.varying.append((name, idx))
+
+    def term(self, name: str, idx: tuple[int, ...], operand: str) -> str | None:
+        e = self.expr[(name, idx)]
+        return None if e is None else f"{e} * {operand}"
+
+
+def _sum(terms: Sequence[str | None], zero: str, start: str | None = None) -> str:
+    parts = [t for t in terms if t is not None]
+    if start is not None:
+        parts = [start, *parts]
+    if not parts:
+        return zero
+    return " + ".join(parts)
+
+
+def _wrap_statement(lhs: str, rhs: str, indent: str = "    ") -> str:
+    """``lhs = rhs;`` wrapped at the ``+`` signs to at most 92 columns."""
+    words = rhs.split(" + ")
+    lines = []
+    line = f"{indent}{lhs} = {words[0]}"
+    for w in words[1:]:
+        if len(line) + len(w) + 3 > 92:
+            lines.append(line)
+            line = f"{indent}    + {w}"
+        else:
+            line += f" + {w}"
+    lines.append(line + ";")
+    return "\n".join(lines)
+
+
+_OBSERVER = """\
+/* ------------------------------------------------------------------------------
+ * Output feedback: the speed-scheduled Kalman filter and the step.
+ * Model x+ = Phi x + Gamma u, y = C x; measurement update x = x- + M (y - C x-);
+ * states [beta, r, phi_dot, phi, tau_D], y = [yaw_rate, lat_acc, hw_angle, hw_rate].
+ * The entries that change with the speed are tabulated at the grid speeds (columns
+ * below) and interpolated like the gains (v X(v) linear in v); the entries that do
+ * not are written as constants into the code, zeros left out.
+ * ------------------------------------------------------------------------------ */
+#define ${U}_OBS_VARYING ${NV}
+
+${TABLE}
+/* Grid cell and weights of a speed, clamped to the grid: X(v) = w_lo X_lo + w_hi X_hi
+   with w_lo = (1 - t) v_lo / v, w_hi = t v_hi / v (v X(v) linear in v); at an end
+   lo = hi and the weights are 1 and 0. Returns 0 or SPEED_CLAMPED. */
+static int ${P}_locate($R speed, size_t *lo_out, size_t *hi_out, $R *w_lo, $R *w_hi)
+{
+    size_t lo = 0u;
+    size_t hi = ${U}_N_SPEEDS - 1u;
+    $R t;
+    $R inv;
+    if (!(speed > ${GRID}[0])) {
+        *lo_out = 0u;
+        *hi_out = 0u;
+        *w_lo = 1;
+        *w_hi = 0;
+        return (speed < ${GRID}[0]) ? ${U}_STATUS_SPEED_CLAMPED : ${U}_STATUS_OK;
+    }
+    if (!(speed < ${GRID}[hi])) {
+        *lo_out = hi;
+        *hi_out = hi;
+        *w_lo = 1;
+        *w_hi = 0;
+        return (speed > ${GRID}[hi]) ? ${U}_STATUS_SPEED_CLAMPED : ${U}_STATUS_OK;
+    }
+    while (hi - lo > 1u) {
+        size_t mid = lo + (hi - lo) / 2u;
+        if (${GRID}[mid] <= speed) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    t = (speed - ${GRID}[lo]) / (${GRID}[hi] - ${GRID}[lo]);
+    inv = 1 / speed;
+    *lo_out = lo;
+    *hi_out = hi;
+    *w_lo = (1 - t) * ${GRID}[lo] * inv;
+    *w_hi = t * ${GRID}[hi] * inv;
+    return ${U}_STATUS_OK;
+}
+
+/* The varying observer entries in a grid cell (written out, and restrict, so that
+   gcc and clang vectorise it at -O2). */
+static void ${P}_interpolate(size_t lo, size_t hi, $R w_lo, $R w_hi,
+    $R p[restrict ${U}_OBS_VARYING])
+{
+    const $R *restrict a = ${P}_observer_table[lo];
+    const $R *restrict b = ${P}_observer_table[hi];
+${INTERPOLATE}
+}
+
+/* x_new = Phi x + Gamma u_applied; returns 0 if an entry is not finite. */
+static int ${P}_predict(const $R p[restrict ${U}_OBS_VARYING], const $R x[restrict ${N}],
+    $R u_applied, $R x_new[restrict ${N}])
+{
+${PREDICT}
+    return ${FINITE_NEW};
+}
+
+/* A sample without a usable measurement: predict one sample ahead at the last valid
+   speed with the voltage applied meanwhile (0 V is what the caller was given). */
+static void ${P}_dropout(${P}_state *s)
+{
+    $R p[${U}_OBS_VARYING];
+    $R x_new[${N}];
+    $R w_lo;
+    $R w_hi;
+    size_t lo;
+    size_t hi;
+    size_t i;
+    (void)${P}_locate(s->speed, &lo, &hi, &w_lo, &w_hi);
+    ${P}_interpolate(lo, hi, w_lo, w_hi, p);
+    if (${P}_predict(p, s->x, ${DROPOUT_U}, x_new)) {
+        for (i = 0u; i < ${N}u; ++i) {
+            s->x[i] = x_new[i];
+        }
+    }
+    s->u_held = $Z;
+}
+
+void ${P}_reset(${P}_state *s)
+{
+    size_t i;
+    if (s == NULL) {
+        return;
+    }
+    for (i = 0u; i < ${N}u; ++i) {
+        s->x[i] = $Z;
+    }
+    s->u_held = $Z;
+    s->speed = ${GRID}[0];
+}
+
+/* u = clamp(raw, -u_max, u_max); *saturated set when clamped. */
+static $R ${P}_saturate($R raw, $R u_max, int *saturated)
+{
+    if (raw > u_max) {
+        *saturated = 1;
+        return u_max;
+    }
+    if (raw < -u_max) {
+        *saturated = 1;
+        return -u_max;
+    }
+    *saturated = 0;
+    return raw;
+}
+
+int ${P}_step(${P}_state *s, const ${P}_meas *y, $R u_max, $R *u)
+{
+    $R K[4];
+    $R p[${U}_OBS_VARYING];
+    $R e[4];
+    $R xc[${N}];
+    $R x_new[${N}];
+    const $R *x;
+    $R raw;
+    $R value;
+    $R v;
+    $R w_lo;
+    $R w_hi;
+    int status;
+    int saturated;
+    int ok;
+    size_t lo;
+    size_t hi;
+    size_t i;
+    if (u != NULL) {
+        *u = $Z;
+    }
+    if (s == NULL || u == NULL) {
+        return ${U}_STATUS_BAD_ARG;
+    }
+    if (y == NULL) {
+        ${P}_dropout(s);
+        return ${U}_STATUS_BAD_ARG;
+    }
+    if (!${P}_finite(y->speed) || !${P}_finite(y->yaw_rate) || !${P}_finite(y->lat_acc) ||
+        !${P}_finite(y->hw_angle) || !${P}_finite(y->hw_rate) || !${P}_finite(u_max)) {
+        ${P}_dropout(s);
+        return ${U}_STATUS_NONFINITE;
+    }
+    if (!(u_max > $Z)) {
+        ${P}_dropout(s);
+        return ${U}_STATUS_BAD_ARG;
+    }
+${GAIN}
+    v = y->speed;
+    if (!(v > ${GRID}[0])) {
+        v = ${GRID}[0];
+    } else if (!(v < ${GRID}[${U}_N_SPEEDS - 1u])) {
+        v = ${GRID}[${U}_N_SPEEDS - 1u];
+    }
+    x = s->x;
+    /* innovation e = y - C x- */
+${INNOVATION}
+    /* corrected estimate xc = x- + M e */
+${CORRECTION}
+${UPDATE}
+    if ((!${P}_finite(raw) && !(raw > u_max) && !(raw < -u_max)) || !ok) {
+        ${P}_dropout(s); /* overflow of a huge measurement: keep the state usable */
+        return ${U}_STATUS_NONFINITE;
+    }
+    for (i = 0u; i < ${N}u; ++i) {
+        s->x[i] = x_new[i];
+    }
+    s->u_held = value;
+    s->speed = v;
+    *u = value;
+    return status | (saturated ? ${U}_STATUS_SATURATED : ${U}_STATUS_OK);
+}
+"""
+
+_GAIN_TABLE = """\
+    /* the observer and the gain table in the same grid cell, with the same weights */
+    status = ${P}_locate(y->speed, &lo, &hi, &w_lo, &w_hi);
+    ${P}_interpolate(lo, hi, w_lo, w_hi, p);
+    for (i = 0u; i < 4u; ++i) {
+        K[i] = w_lo * ${P}_gain_table[lo][i] + w_hi * ${P}_gain_table[hi][i];
+    }"""
+
+_GAIN_FUNCTION = """\
+    status = ${P}_gains(y->speed, K);
+    if ((status & (${U}_STATUS_NONFINITE | ${U}_STATUS_BAD_ARG)) != 0) {
+        ${P}_dropout(s); /* defensive: cannot happen for a finite speed */
+        return ${U}_STATUS_NONFINITE;
+    }
+    (void)${P}_locate(y->speed, &lo, &hi, &w_lo, &w_hi);
+    ${P}_interpolate(lo, hi, w_lo, w_hi, p);"""
+
+_UPDATE_DELAY_0 = """\
+    /* delay 0: u from the corrected estimate, applied now */
+    raw = -(K[0] * xc[0] + K[1] * xc[1] + K[2] * xc[2] + K[3] * xc[3]);
+    value = ${P}_saturate(raw, u_max, &saturated);
+    ok = ${P}_predict(p, xc, value, x_new);"""
+
+_UPDATE_DELAY_1 = """\
+    /* delay 1: predict with the voltage applied during this sample; u from the
+       prediction, applied at the next sample */
+    ok = ${P}_predict(p, xc, s->u_held, x_new);
+    raw = -(K[0] * x_new[0] + K[1] * x_new[1] + K[2] * x_new[2] + K[3] * x_new[3]);
+    value = ${P}_saturate(raw, u_max, &saturated);"""
+
+
+def observer_source(
+    *,
+    prefix: str,
+    real: str,
+    speeds: Sequence[float],
+    Phi: np.ndarray,
+    Gamma: np.ndarray,
+    M: np.ndarray,
+    C: np.ndarray,
+    delay: int,
+    gain_table: bool,
+    with_grid: bool,
+) -> str:
+    """The output-feedback part of ``<prefix>.c``: observer table, ``_reset``, ``_step``.
+
+    Entries of ``Phi, Gamma, M, C`` that are equal at every grid speed are written into
+    the code as constants (zeros are left out); the others are the columns of the
+    ``static const`` observer table, interpolated as the gains. The Python reference
+    :class:`rwsteer.design.DiscreteController` treats the constant entries the same way.
+
+    Parameters
+    ----------
+    speeds
+        The grid [m/s] (that of the gain table, or its own for the emulation law).
+    Phi, Gamma, M, C
+        ``(N, n, n)``, ``(N, n)``, ``(N, n, 4)``, ``(N, 4, n)`` at the grid speeds.
+    delay
+        0 or 1.
+    gain_table
+        The gain is the table ``<prefix>_gain_table`` (interpolated with the observer's
+        weights); otherwise ``<prefix>_gains`` is called.
+    with_grid
+        Write the ``static const`` speed grid here (the gain table has none).
+    """
+    keys = _keys(prefix, real)
+    Z = keys["Z"]
+    n = int(Phi.shape[1])
+    U = prefix.upper()
+    mats = {"Phi": Phi, "Gamma": Gamma, "M": M, "C": C}
+    co = _Coefficients(mats, real)
+    nv = len(co.varying)
+    if nv == 0:
+        raise ValueError("the observer does not change with the speed: nothing to tabulate")
+    grid = f"{prefix}_speed_grid"
+    table = ""
+    if with_grid:
+        grid_text = ",\n".join(f"    {c_literal(v, real)}" for v in speeds)
+        table += (
+            "/* Speed grid [m/s], strictly increasing. */\n"
+            f"static const {real} {grid}[{U}_N_SPEEDS] = {{\n{grid_text}\n}};\n\n"
+        )
+    names = [_entry_name(name, idx) for name, idx in co.varying]
+    legend = textwrap.wrap(
+        ", ".join(f"p[{k}] {nm}" for k, nm in enumerate(names)),
+        width=84,
+        initial_indent="   ",
+        subsequent_indent="   ",
+    )
+    rows = []
+    for k, v in enumerate(speeds):
+        vals = [c_literal(float(mats[name][k][idx]), real) for name, idx in co.varying]
+        body = textwrap.wrap(", ".join(vals), width=84, initial_indent="        ",
+                             subsequent_indent="        ", break_on_hyphens=False)  # fmt: skip
+        rows.append(f"    {{ /* v = {float(v)!r} m/s */\n" + "\n".join(body) + "\n    }")
+    table += (
+        "/* The varying observer entries at each grid speed, columns:\n"
+        + "\n".join(legend)
+        + " */\n"
+        f"static const {real} {prefix}_observer_table[{U}_N_SPEEDS][{U}_OBS_VARYING] = {{\n"
+        + ",\n".join(rows)
+        + "\n};\n"
+    )
+    predict = []
+    for i in range(n):
+        terms = [co.term("Phi", (i, j), f"x[{j}]") for j in range(n)]
+        terms.append(co.term("Gamma", (i,), "u_applied"))
+        predict.append(_wrap_statement(f"x_new[{i}]", _sum(terms, Z)))
+    finite_new = " && ".join(f"{prefix}_finite(x_new[{i}])" for i in range(n))
+    innovation = []
+    meas = ("y->yaw_rate", "y->lat_acc", "y->hw_angle", "y->hw_rate")
+    for i in range(4):
+        terms = [co.term("C", (i, j), f"x[{j}]") for j in range(n)]
+        present = [t for t in terms if t is not None]
+        rhs = meas[i] if not present else f"{meas[i]} - ({' + '.join(present)})"
+        innovation.append(_wrap_statement(f"e[{i}]", rhs))
+    correction = []
+    for i in range(n):
+        terms = [co.term("M", (i, j), f"e[{j}]") for j in range(4)]
+        correction.append(_wrap_statement(f"xc[{i}]", _sum(terms, Z, start=f"x[{i}]")))
+    gain = _subst(_GAIN_TABLE if gain_table else _GAIN_FUNCTION, **keys)
+    update = _subst(_UPDATE_DELAY_0 if delay == 0 else _UPDATE_DELAY_1, **keys)
+    interpolate = "\n".join(f"    p[{j}] = w_lo * a[{j}] + w_hi * b[{j}];" for j in range(nv))
+    text = Template(_OBSERVER).substitute(
+        **keys,
+        INTERPOLATE=interpolate,
+        N=str(n),
+        NV=str(nv),
+        TABLE=table,
+        GRID=grid,
+        PREDICT="\n".join(predict),
+        FINITE_NEW=finite_new,
+        INNOVATION="\n".join(innovation),
+        CORRECTION="\n".join(correction),
+        GAIN=gain,
+        UPDATE=update,
+        DROPOUT_U="s->u_held" if delay == 1 else Z,
+    )
+    return text

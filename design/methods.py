@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..models.linear import LinearSweep, linearize_sweep, sorted_poles
+from ..errors import NumericalError
+from ..models.linear import LinearSweep, linearize_sweep, parameters_text, sorted_poles
 from ..models.parameters import ParameterError, Parameters, validate_speeds
 from ..models.symbolic import Convention, check_convention
 from .damping import DampingSchedule, damping_schedule
@@ -200,10 +201,17 @@ def _emulation(params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignO
     )
 
 
-def _damping_schedule_gains(
-    params: Parameters, v: FloatArray, o: DesignOptions, law: EmulationLaw
-) -> DampingSchedule:
-    return damping_schedule(
+def _scheduled_emulation(
+    params: Parameters,
+    v: FloatArray,
+    o: DesignOptions,
+    law: EmulationLaw,
+    law_settings: tuple[tuple[str, str], ...],
+    law_summary: str,
+) -> _Gains:
+    """An emulation law with its optimal damping schedule (``optimal-damping`` and
+    ``feel-emulation`` differ only in the law and how they describe it)."""
+    sched = damping_schedule(
         params,
         v,
         o.region,
@@ -212,47 +220,39 @@ def _damping_schedule_gains(
         convention=o.convention,
         law=law,
     )
-
-
-def _optimal_damping(
-    params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions
-) -> _Gains:
-    sched = _damping_schedule_gains(params, v, o, "virtual-axle")
     return _Gains(
         K=sched.K,
         damping=sched.damping,
         schedule=sched,
         settings=(
+            *law_settings,
             ("damping search range", f"{sched.d_range} N m s/rad"),
             ("back-EMF compensation (K_B phi_dot in u)", _on(o.back_emf_compensation)),
             ("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"),
         ),
         summary=(
-            f"emulation law with the optimal damping schedule for {o.region.describe()}, "
+            f"{law_summary} with the optimal damping schedule for {o.region.describe()}, "
             f"back-EMF compensation {_on(o.back_emf_compensation)}"
         ),
     )
 
 
+def _optimal_damping(
+    params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions
+) -> _Gains:
+    return _scheduled_emulation(params, v, o, "virtual-axle", (), "emulation law")
+
+
 def _feel_emulation(
     params: Parameters, v: FloatArray, plant: LinearSweep, o: DesignOptions
 ) -> _Gains:
-    sched = _damping_schedule_gains(params, v, o, "front-axle")
-    return _Gains(
-        K=sched.K,
-        damping=sched.damping,
-        schedule=sched,
-        settings=(
-            ("rendered slip angle", "the machine's own front axle, alpha_F = -beta - a r / v"),
-            ("damping search range", f"{sched.d_range} N m s/rad"),
-            ("back-EMF compensation (K_B phi_dot in u)", _on(o.back_emf_compensation)),
-            ("controller's front cornering stiffness C_F_hat", f"{params.C_F!r} N/rad"),
-        ),
-        summary=(
-            "feel-matched emulation law (front-axle aligning torque) with the optimal "
-            f"damping schedule for {o.region.describe()}, "
-            f"back-EMF compensation {_on(o.back_emf_compensation)}"
-        ),
+    return _scheduled_emulation(
+        params,
+        v,
+        o,
+        "front-axle",
+        (("rendered slip angle", "the machine's own front axle, alpha_F = -beta - a r / v"),),
+        "feel-matched emulation law (front-axle aligning torque)",
     )
 
 
@@ -646,13 +646,9 @@ def _resolve_options(
     damping = rho = bec = None
     if "damping" in spec.options:
         d = given.get("damping")
-        damping = (
-            back_emf_damping(params)
-            if d is None
-            else _validate.nonnegative("damping", d, "N m s/rad")
-        )
+        damping = back_emf_damping(params) if d is None else _validate.in_range("damping", d)
     if "rho" in spec.options and given.get("rho") is not None:
-        rho = _validate.positive("rho", given["rho"], "1/V^2")
+        rho = _validate.in_range("rho", given["rho"])
     if "back_emf_compensation" in spec.options:
         flag = given.get("back_emf_compensation")
         if flag is not None and not isinstance(flag, bool | np.bool_):
@@ -668,6 +664,30 @@ def _resolve_options(
         rho=rho,
         back_emf_compensation=bec,
     )
+
+
+def _speed_span(v: FloatArray) -> str:
+    return f"{v[0]:.6g} m/s" if v.size == 1 else f"{v.min():.6g}..{v.max():.6g} m/s"
+
+
+def _design_inputs(o: DesignOptions, params: Parameters) -> str:
+    given = [f"{k}={x!r}" for k, x in (("damping", o.damping), ("rho", o.rho)) if x is not None]
+    return "; ".join([*given, f"parameters {parameters_text(params)}"])
+
+
+def _guard(
+    what: str, values: NDArray[Any], m: Method, v: FloatArray, o: DesignOptions, params: Parameters
+) -> None:
+    """:class:`NumericalError` naming the first speed where ``values`` is not finite."""
+    finite = np.isfinite(values).reshape(values.shape[0], -1).all(axis=1)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        _validate.finite_result(
+            what,
+            values[k],
+            where=f"speed {v[k]:.6g} m/s (method {m})",
+            cause=_design_inputs(o, params),
+        )
 
 
 def design(
@@ -697,17 +717,19 @@ def design(
     params
         Machine parameters (plant and controller).
     speeds
-        Speeds [m/s], ``(N,)``, each finite and > 0.
+        Speeds [m/s], ``(N,)``, each in [0.01, 100]; at most 20 000
+        (:data:`rwsteer._validate.SPEED_GRID`, which keeps the peak memory of a design
+        printed by ``rwsteer design`` well below 800 MB).
     region
         Pole region every closed loop is checked against; ``optimal-damping`` designs
         for it.
     damping
-        Synthetic damping at the hand wheel [N m s/rad], finite and >= 0, for
+        Synthetic damping at the hand wheel [N m s/rad], in [0, 1e4], for
         ``emulation`` and ``feel-lqr``; :func:`rwsteer.design.back_emf_damping` when
         omitted.
     rho
         ``feel-lqr`` weight on the voltage deviation from the emulation law [1/V²],
-        > 0; ``1 / U_max²`` when omitted.
+        in [1e-9, 1e9]; ``1 / U_max²`` when omitted.
     back_emf_compensation
         Emulation law with the ``K_B φ̇`` term (default on) for the emulation-based
         methods.
@@ -725,9 +747,14 @@ def design(
     Raises
     ------
     ParameterError
-        Unknown method, bad speeds, region or option value, an option the method
-        does not use (e.g. ``damping`` for ``lqr``), or ``full=True`` for a method
-        that refuses it.
+        Unknown method, bad speeds (also more than 20 000 of them, refused before any
+        work with the estimated memory), region or option value (outside its admissible
+        range, see :data:`rwsteer.models.INPUT_RANGES`), an option the method does not
+        use (e.g. ``damping`` for ``lqr``), or ``full=True`` for a method that refuses
+        it.
+    NumericalError
+        A gain, closed-loop matrix or pole is not finite (the last guard; the message
+        names the speed, the options and the parameters).
 
     Examples
     --------
@@ -752,6 +779,7 @@ def design(
             "allowed: full = False"
         )
     v = validate_speeds(speeds)
+    _validate.grid_points("speeds", v.size, _validate.SPEED_GRID, span=(v.min(), v.max()))
     opts = _resolve_options(
         spec,
         params,
@@ -761,11 +789,20 @@ def design(
         given={"damping": damping, "rho": rho, "back_emf_compensation": back_emf_compensation},
     )
     plant = linearize_sweep("sbw-full" if full else "sbw", v, params, convention=conv)
-    g = spec.gains(params, v, plant, opts)
-    K = np.asarray(g.K, dtype=float)
-    Bu = plant.B[:, :, plant.inputs.index("u")]
-    A_cl = plant.A - Bu[:, :, None] * K[:, None, :]
-    poles = sorted_poles(np.linalg.eigvals(A_cl))
+    try:
+        g = spec.gains(params, v, plant, opts)
+        K = np.asarray(g.K, dtype=float)
+        _guard("gain K", K, m, v, opts, params)
+        Bu = plant.B[:, :, plant.inputs.index("u")]
+        A_cl = plant.A - Bu[:, :, None] * K[:, None, :]
+        _guard("closed-loop matrix A_cl", A_cl, m, v, opts, params)
+        poles = sorted_poles(np.linalg.eigvals(A_cl))
+        _guard("closed-loop poles", poles, m, v, opts, params)
+    except np.linalg.LinAlgError as exc:
+        # the last guard: numpy's own refusal (a non-finite intermediate) as one line
+        raise NumericalError(
+            f"design {m!r} at speeds {_speed_span(v)}: {exc} ({_design_inputs(opts, params)})"
+        ) from None
     settings: tuple[tuple[str, str], ...] = (("convention", conv),)
     if "damping" in spec.options:
         settings += tuple(_emulation_settings(params, opts, damping is not None))

@@ -11,17 +11,17 @@ from __future__ import annotations
 import argparse
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     import numpy as np
 
+    from rwsteer._validate import GridLimit
     from rwsteer.design import PoleRegion
-    from rwsteer.models import Parameters
+    from rwsteer.models import Parameters, Sensors
 
 __all__ = [
-    "MAX_SPEEDS",
     "CliError",
     "Parser",
     "add_convention_arg",
@@ -34,12 +34,12 @@ __all__ = [
     "parse_set",
     "parse_speeds",
     "positive_float",
+    "ranged",
     "region_from_args",
+    "sensor_overrides_given",
+    "sensors_from_args",
     "speeds_from_args",
 ]
-
-MAX_SPEEDS = 1_000_000
-"""Largest speed grid a command accepts."""
 
 REGION_METAVAR = "decay=S,damping_ratio=Z,frequency=W"
 
@@ -52,16 +52,16 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are :class:`CliError` (one line, status 2).
 
     Options are never abbreviated (``--speed`` is not read as ``--speeds``), and any
-    word that starts like a negative number (``-5:5:1``, ``-1e-3``) is a value, so that
-    the command can say what is wrong with it instead of argparse's "expected one
-    argument".
+    word that starts like a negative number (``-5:5:1``, ``-1e-3``, ``-inf``) is a value,
+    so that the command can say what is wrong with it instead of argparse's "expected
+    one argument".
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
         # argparse's own pattern only knows -5 and -.5; no option of ours looks like a number
-        self._negative_number_matcher = re.compile(r"^-\.?\d")
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
 
     def error(self, message: str) -> NoReturn:
         raise CliError(f"{self.prog}: {message}")
@@ -90,13 +90,25 @@ def nonnegative_float(text: str) -> float:
     return x
 
 
-def parse_speeds(spec: str) -> np.ndarray:
-    """Parse ``START:STOP:STEP`` [m/s] into an inclusive grid.
+def ranged(key: str) -> Callable[[str], float]:
+    """argparse type: a number in the documented range :data:`rwsteer.models.INPUT_RANGES`
+    ``[key]``; the message names the quantity, the value and the range."""
+    from rwsteer.errors import ParameterError
+    from rwsteer.models import INPUT_RANGES
 
-    ``STOP`` is included when it lies on the grid (within 1e-9 of a step).
-    """
-    import numpy as np
+    def convert(text: str) -> float:
+        try:
+            return INPUT_RANGES[key].check(key, _number(text))
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
+    convert.__name__ = key  # argparse names the type in some messages
+    return convert
+
+
+def _grid_spec(spec: str) -> tuple[float, float, float, float]:
+    """``START, STOP, STEP`` of ``--speeds START:STOP:STEP`` and the number of points
+    (a float: infinite when the step vanishes next to the span), without building it."""
     parts = spec.split(":")
     if len(parts) != 3:
         raise CliError(f"--speeds {spec!r}: expected START:STOP:STEP, e.g. 1:40:0.5")
@@ -106,24 +118,74 @@ def parse_speeds(spec: str) -> np.ndarray:
         raise CliError(f"--speeds {spec!r}: START, STOP and STEP must be numbers") from None
     if not all(math.isfinite(x) for x in (start, stop, step)):
         raise CliError(f"--speeds {spec!r}: START, STOP and STEP must be finite")
-    if start <= 0:
-        raise CliError(f"--speeds {spec!r}: START = {start:g} m/s; allowed: > 0")
+    from rwsteer.models import INPUT_RANGES
+
+    span = INPUT_RANGES["speed"]
+    for label, x in (("START", start), ("STOP", stop)):
+        if not span.contains(x):
+            raise CliError(
+                f"--speeds {spec!r}: {label} = {x:g} m/s; allowed: {span.allowed()} m/s "
+                f"({span.meaning})"
+            )
     if stop < start:
         raise CliError(f"--speeds {spec!r}: STOP = {stop:g} < START = {start:g}")
     if step <= 0:
         raise CliError(f"--speeds {spec!r}: STEP = {step:g}; allowed: > 0")
-    n = math.floor((stop - start) / step + 1e-9) + 1
-    if n > MAX_SPEEDS:
-        raise CliError(f"--speeds {spec!r}: {n} points; allowed: at most {MAX_SPEEDS}")
-    return start + step * np.arange(n)
+    ratio = (stop - start) / step  # inf when a subnormal step overflows the division
+    n = math.floor(ratio + 1e-9) + 1.0 if math.isfinite(ratio) else math.inf
+    return start, stop, step, n
 
 
-def parse_set(items: Sequence[str]) -> dict[str, float]:
-    """Parse ``SYMBOL=VALUE`` overrides; symbols must be parameter names."""
-    from rwsteer.models import Parameters
+def parse_speeds(
+    spec: str, *, limit: GridLimit | None = None, table_file: str | None = None
+) -> np.ndarray:
+    """Parse ``START:STOP:STEP`` [m/s] into an inclusive grid.
+
+    ``STOP`` is included when it lies on the grid (within 1e-9 of a step). The number of
+    points is checked against ``limit`` (:data:`rwsteer._validate.SPEED_GRID` unless the
+    command has its own) before the grid is built.
+
+    Parameters
+    ----------
+    spec
+        ``START:STOP:STEP`` in m/s.
+    limit
+        Largest grid of the command and its memory model;
+        :data:`rwsteer._validate.SPEED_GRID` when omitted.
+    table_file
+        For ``export-c``: the ``.c`` file that would hold the gain table (its size is
+        part of the refusal).
+
+    Raises
+    ------
+    CliError
+        Not three finite numbers, ``START <= 0``, ``STOP < START`` or ``STEP <= 0``.
+    ParameterError
+        More points than ``limit`` allows (naming the count, the limit and the
+        estimated memory).
+    """
+    import numpy as np
+
+    from rwsteer._validate import SPEED_GRID, grid_points
+
+    start, stop, step, n = _grid_spec(spec)
+    grid_points(
+        f"--speeds {spec!r}",
+        n,
+        SPEED_GRID if limit is None else limit,
+        span=(start, stop),
+        table_file=table_file,
+    )
+    return start + step * np.arange(int(n))
+
+
+def parse_set(items: Sequence[str], *, sensors: bool = False) -> dict[str, float]:
+    """Parse ``SYMBOL=VALUE`` overrides; symbols must be parameter names (or, with
+    ``sensors``, :class:`~rwsteer.models.Sensors` field names)."""
+    from rwsteer.models import Parameters, Sensors
 
     out: dict[str, float] = {}
-    names = Parameters.symbols()
+    names = Parameters.symbols() + (Sensors.symbols() if sensors else ())
     seen: dict[str, str] = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -144,9 +206,12 @@ def parse_set(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def add_vehicle_args(p: argparse.ArgumentParser) -> None:
-    """``--vehicle FILE|NAME`` and repeatable ``--set SYMBOL=VALUE``."""
+def add_vehicle_args(p: argparse.ArgumentParser, *, sensors: bool = False) -> None:
+    """``--vehicle FILE|NAME`` and repeatable ``--set SYMBOL=VALUE`` (with ``sensors``,
+    ``--set`` also takes the sensor fields of the vehicle's ``[sensors]`` table)."""
     from rwsteer.models.parameters import DEFAULT_VEHICLE
+
+    p.set_defaults(_sensor_overrides=sensors)
 
     p.add_argument(
         "--vehicle",
@@ -159,7 +224,8 @@ def add_vehicle_args(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="SYMBOL=VALUE",
-        help="override one parameter in SI units (repeatable), e.g. --set C_R=2e5",
+        help="override one parameter in SI units (repeatable), e.g. --set C_R=2e5"
+        + (" or a sensor field, e.g. --set encoder_counts=16384" if sensors else ""),
     )
 
 
@@ -212,25 +278,60 @@ def add_output_args(
 
 def params_from_args(args: argparse.Namespace) -> Parameters:
     """Vehicle from ``--vehicle`` with ``--set`` overrides applied (validated)."""
-    from rwsteer.models import load_vehicle
+    from rwsteer.models import Parameters, load_vehicle
 
     params = load_vehicle(args.vehicle)
-    overrides = parse_set(args.set)
+    sets = parse_set(args.set, sensors=getattr(args, "_sensor_overrides", False))
+    overrides = {k: v for k, v in sets.items() if k in Parameters.symbols()}
     return params.replace(**overrides) if overrides else params
 
 
-def speeds_from_args(args: argparse.Namespace) -> np.ndarray:
-    """Speeds from ``--speed`` (repeatable) and/or ``--speeds``, else the command's default."""
+def sensors_from_args(args: argparse.Namespace) -> Sensors:
+    """Sensors of ``--vehicle`` (its ``[sensors]`` table) with the ``--set`` overrides of
+    sensor fields applied (validated)."""
+    from rwsteer.models import Sensors, load_sensors
+
+    sensors = load_sensors(args.vehicle)
+    sets = parse_set(args.set, sensors=getattr(args, "_sensor_overrides", False))
+    overrides = {k: v for k, v in sets.items() if k in Sensors.symbols()}
+    return sensors.replace(**overrides) if overrides else sensors
+
+
+def sensor_overrides_given(args: argparse.Namespace) -> list[str]:
+    """The sensor fields ``--set`` names (empty when it sets parameters only)."""
+    from rwsteer.models import Sensors
+
+    sets = parse_set(args.set, sensors=getattr(args, "_sensor_overrides", False))
+    return [k for k in sets if k in Sensors.symbols()]
+
+
+def speeds_from_args(args: argparse.Namespace, *, limit: GridLimit | None = None) -> np.ndarray:
+    """Speeds from ``--speed`` (repeatable) and/or ``--speeds``, else the command's default.
+
+    The total number of speeds is checked against ``limit``
+    (:data:`rwsteer._validate.SPEED_GRID` when omitted) before any grid is built.
+    """
     import numpy as np
 
+    from rwsteer._validate import SPEED_GRID, grid_points
+
+    limit = SPEED_GRID if limit is None else limit
     speeds: list[float] = list(args.speed)
     if args.speeds:
-        speeds.extend(parse_speeds(args.speeds).tolist())
+        start, stop, _, n = _grid_spec(args.speeds)
+        grid_points(
+            f"--speeds {args.speeds!r}" + (" with --speed" if speeds else ""),
+            n + len(speeds),
+            limit,
+            span=(start, stop),
+        )
+        speeds.extend(parse_speeds(args.speeds, limit=limit).tolist())
     if not speeds:
         default = getattr(args, "_speeds_default", None)
         if default:
-            return parse_speeds(default)
+            return parse_speeds(default, limit=limit)
         raise CliError("give at least one --speed V or --speeds START:STOP:STEP")
+    grid_points("--speed", len(speeds), limit)
     return np.asarray(speeds, dtype=float)
 
 
@@ -250,3 +351,13 @@ def region_from_args(text: str | None, *, option: str = "--region") -> PoleRegio
         return parse_region(text, base=DEFAULT_REGION)
     except ValueError as exc:
         raise CliError(f"{option} {text!r}: {exc}") from None
+
+
+def method_users(option: str) -> str:
+    """Comma-separated methods that take a method-specific option, or that design for
+    the pole region (``option="region"``), for help texts that follow the registry."""
+    from rwsteer.design.methods import METHODS, REGISTRY, users_of
+
+    if option == "region":
+        return ", ".join(m for m in METHODS if REGISTRY[m].designs_for_region)
+    return ", ".join(users_of(option))  # type: ignore[arg-type]

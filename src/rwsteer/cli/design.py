@@ -11,9 +11,9 @@ from ._args import (
     add_region_arg,
     add_speed_args,
     add_vehicle_args,
-    nonnegative_float,
+    method_users,
     params_from_args,
-    positive_float,
+    ranged,
     region_from_args,
     speeds_from_args,
 )
@@ -30,20 +30,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_speed_args(p)
     p.add_argument(
         "--damping",
-        type=nonnegative_float,
+        type=ranged("damping"),
         default=None,
         metavar="D",
-        help="synthetic damping at the hand wheel [N m s/rad] for emulation and "
-        "feel-lqr (default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
+        help=f"synthetic damping at the hand wheel [N m s/rad] for {method_users('damping')} "
+        "(default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
     )
     add_region_arg(
         p,
-        help="pole region checked (and designed for by optimal-damping); "
+        help=f"pole region checked (and designed for by {method_users('region')}); "
         "default decay=0.2,damping_ratio=0.2",
     )
     p.add_argument(
         "--rho",
-        type=positive_float,
+        type=ranged("rho"),
         default=None,
         help="feel-lqr weight on the voltage deviation [1/V^2] (default 1/U_max^2)",
     )
@@ -51,7 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-back-emf-compensation",
         action="store_true",
-        help="emulation law without the K_B phi_dot term",
+        help="emulation law without the K_B phi_dot term "
+        f"({method_users('back_emf_compensation')})",
     )
     add_convention_arg(p)
     add_vehicle_args(p)

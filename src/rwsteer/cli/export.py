@@ -15,10 +15,13 @@ from ._args import (
     add_output_args,
     add_region_arg,
     add_vehicle_args,
-    nonnegative_float,
+    method_users,
     params_from_args,
     parse_speeds,
+    ranged,
     region_from_args,
+    sensor_overrides_given,
+    sensors_from_args,
 )
 
 NAME: Final = "export-c"
@@ -42,22 +45,40 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--speeds",
         default=DEFAULT_SPEEDS_SPEC,
         metavar="START:STOP:STEP",
-        help=f"speed grid [m/s], at least 2 points (default {DEFAULT_SPEEDS_SPEC}); "
+        help=f"speed grid [m/s], 2 to 2000 points (default {DEFAULT_SPEEDS_SPEC}); "
         "the C code clamps outside [START, STOP]",
     )
     group = p.add_mutually_exclusive_group()
     group.add_argument(
         "--damping",
-        type=nonnegative_float,
+        type=ranged("damping"),
         default=None,
         metavar="D",
-        help="synthetic damping at the hand wheel [N m s/rad] for emulation and feel-lqr "
+        help=f"synthetic damping at the hand wheel [N m s/rad] for {method_users('damping')} "
         "(default: the motor's back-EMF damping K_M K_B i_H^2 / R)",
     )
     add_region_arg(
-        group, help="pole region of optimal-damping (default decay=0.2,damping_ratio=0.2)"
+        group,
+        help=f"pole region of {method_users('region')} (default decay=0.2,damping_ratio=0.2)",
     )
-    add_vehicle_args(p)
+    add_vehicle_args(p, sensors=True)
+    p.add_argument(
+        "--sample-time",
+        type=float,
+        default=None,
+        metavar="T",
+        help="ECU sample time [s], e.g. 0.001: adds the output-feedback controller "
+        "(<prefix>_reset, <prefix>_step: a Kalman filter of the sideslip and the driver "
+        "torque); without it only the state feedback is exported",
+    )
+    p.add_argument(
+        "--delay",
+        type=int,
+        choices=(0, 1),
+        default=0,
+        help="computation delay of <prefix>_step in samples: 0 (the voltage is applied "
+        "at once, default) or 1 (at the next sample); needs --sample-time",
+    )
     p.add_argument(
         "--real",
         choices=EXPORT_REALS,
@@ -73,17 +94,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-back-emf-compensation",
         action="store_true",
-        help="emulation law without the K_B phi_dot term",
+        help="emulation law without the K_B phi_dot term "
+        f"({method_users('back_emf_compensation')})",
     )
     add_output_args(p, default=None, required=True)
 
 
 def run(args: argparse.Namespace) -> int:
     """Export the design and list the files written; returns 0."""
+    from rwsteer._validate import EXPORT_GRID
     from rwsteer.design import UnstableExportWarning, export_c
+    from rwsteer.design.export_c import check_prefix
+
+    from ._args import CliError
 
     params = params_from_args(args)
-    speeds = parse_speeds(args.speeds)
+    table = None if args.method == "emulation" else f"{check_prefix(args.prefix)}.c"
+    speeds = parse_speeds(args.speeds, limit=EXPORT_GRID, table_file=table)
+    sensors = None
+    if args.sample_time is None:
+        if args.delay != 0:
+            raise CliError("export-c: --delay needs --sample-time (the output feedback)")
+        given = sensor_overrides_given(args)
+        if given:
+            raise CliError(
+                f"export-c: --set {given[0]}: sensor fields are used by the output feedback "
+                "only; give --sample-time"
+            )
+    else:
+        sensors = sensors_from_args(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UnstableExportWarning)
         files = export_c(
@@ -98,15 +137,20 @@ def run(args: argparse.Namespace) -> int:
             convention=args.convention,
             back_emf_compensation=not args.no_back_emf_compensation,
             force=args.force,
+            sample_time=args.sample_time,
+            delay=args.delay,
+            sensors=sensors,
         )
     for w in caught:
         if issubclass(w.category, UnstableExportWarning):
             print(f"rwsteer: warning: {w.message}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    names = f"{args.prefix}_gains / {args.prefix}_voltage"
+    if args.sample_time is not None:
+        names += f" / {args.prefix}_step (T = {args.sample_time:g} s, delay {args.delay})"
     print(
-        f"exported {args.method} ({args.real}) for {speeds[0]:g} to {speeds[-1]:g} m/s "
-        f"as {args.prefix}_gains / {args.prefix}_voltage:"
+        f"exported {args.method} ({args.real}) for {speeds[0]:g} to {speeds[-1]:g} m/s as {names}:"
     )
     for f in files:
         print(f"  {f}")

@@ -9,7 +9,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Final
 
-from ._args import add_region_arg, add_vehicle_args, params_from_args, parse_speeds
+from ._args import (
+    add_region_arg,
+    add_vehicle_args,
+    params_from_args,
+    parse_speeds,
+    ranged,
+    sensors_from_args,
+)
 
 NAME: Final = "study"
 HELP: Final = "compare the designs across speed and write a report"
@@ -54,9 +61,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``rwsteer study``."""
     from rwsteer.studies import DESIGNS
 
-    add_vehicle_args(p)
+    add_vehicle_args(p, sensors=True)
     p.add_argument(
-        "--speeds", metavar="START:STOP:STEP", help="speed grid [m/s] (default 1:40:0.1)"
+        "--speeds",
+        metavar="START:STOP:STEP",
+        help="speed grid [m/s] (default 1:40:0.1; at most 10000 points)",
+    )
+    p.add_argument(
+        "--sample-time",
+        type=float,
+        default=1e-3,
+        metavar="T",
+        help="ECU sample time of the sampled-data metrics [s] (default 0.001)",
+    )
+    p.add_argument(
+        "--delay",
+        type=int,
+        choices=(0, 1),
+        default=0,
+        help="computation delay of the sampled-data metrics in samples (default 0)",
     )
     add_region_arg(p, help="pole region (default decay=0.2,damping_ratio=0.2)")
     p.add_argument(
@@ -67,7 +90,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--damping",
-        type=float,
+        type=ranged("damping"),
         default=None,
         metavar="D",
         help="fixed synthetic damping [N m s/rad] of emulation and feel-lqr "
@@ -75,7 +98,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--step-torque",
-        type=float,
+        type=ranged("step_torque"),
         default=1.0,
         metavar="T",
         help="hand-wheel torque step for the effort metrics [N m] (default 1)",
@@ -99,6 +122,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the study, write the report folder and print a summary; returns 0."""
     from rwsteer._io import check_output_dir
+    from rwsteer._validate import STUDY_GRID
     from rwsteer.studies import (
         DEFAULT_SPEEDS,
         check_formats,
@@ -111,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
 
     started = datetime.now(UTC)
     params = params_from_args(args)
-    speeds = parse_speeds(args.speeds) if args.speeds else DEFAULT_SPEEDS
+    speeds = parse_speeds(args.speeds, limit=STUDY_GRID) if args.speeds else DEFAULT_SPEEDS
     region = region_from_args(args.region)
     formats = check_formats(args.formats)
     out = args.out or _default_out(args.vehicle)
@@ -125,6 +149,9 @@ def run(args: argparse.Namespace) -> int:
         damping=args.damping,
         step_torque=args.step_torque,
         progress=lambda s, f: bar(s, COMPUTE_SHARE * f),
+        sample_time=args.sample_time,
+        delay=args.delay,
+        sensors=sensors_from_args(args),
     )
     md = study_metadata(
         result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
