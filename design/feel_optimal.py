@@ -79,12 +79,11 @@ one NLP per speed jumps between local optima from speed to speed.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from types import MappingProxyType
 from typing import Any, Final
 
@@ -142,24 +141,29 @@ _NK: Final = 4
 """Gains of the ``sbw`` plant."""
 
 _EPS: Final = 1e-6
-"""Strict margin of the normalised region bounds and constraints (see ``_NlpData``)."""
+"""Strict margin of the normalised region bounds and constraints (see
+:func:`_poly_functions`)."""
 
 CONTINUATION_START: Final = 1.0
 """Speed [m/s] the continuation sweep starts at (from the ``feel-emulation`` law), or
 the lowest grid speed if that is lower."""
 
-CONTINUATION_STEP: Final = 0.5
-"""Largest speed step [m/s] of the continuation sweep."""
+CONTINUATION_RATIO: Final = 1.25
+"""Largest ratio of neighbouring speeds of the continuation sweep (a geometric path)."""
 
-ACTIVE_ROUNDS: Final = 6
-"""Rounds of the joint NLP's active set of box points (see ``_joint_active``)."""
+SWEEP_TOLERANCE: Final = 1e-8
+"""IPOPT's tolerance in the continuation sweep (a start for the joint NLP, which
+converges to ``FeelOptimalOptions.tolerance``)."""
+
+ACTIVE_ROUNDS: Final = 4
+"""Re-solves of the joint NLP after its active sets grew (see ``_schedule``)."""
+
+_SHIFT_ZERO: Final = 1e-6
+"""A normalised region shift at most this counts as none (IPOPT ends about 1e-9 above
+the bound)."""
 
 _P_POLY: Final = 35
-"""Parameters of one plant polynomial (see :meth:`_Layout.n_p`)."""
-
-_N_SCALED: Final = 22
-"""Leading parameters of a speed that carry its speed weight: ``H``, ``g``, ``c`` and
-the shift penalty (see :meth:`_Layout.n_p`)."""
+"""Parameters of one plant polynomial (see :func:`_poly_functions`)."""
 
 _GRADIENT_SLACK: Final = 1e-6
 """Relative slack on the torque-gradient tolerance in the verification (the solver
@@ -246,10 +250,11 @@ class FeelOptimalOptions:
         Allowed relative error of the steady-state torque gradient, in ``(0, 1)``;
         default 0.01 (1 %).
     region_margin : float
-        The nominal loop is designed for the region with decay and damping ratio
-        times ``1 + region_margin`` (a frequency limit divided by it), ``>= 0``;
-        default 0.1, so a design that meets it is inside the region itself with 10 %
-        to spare.
+        Both regions are designed for with decay and damping ratio times
+        ``1 + region_margin`` (a frequency limit divided by it) and verified without
+        it, ``>= 0``; default 0.1, so a design that meets them is inside the regions
+        themselves with 10 % to spare (also between the knots and between the box
+        points).
     robust_fraction : float
         Region of the loops over the stiffness box: decay and damping ratio times
         this fraction (a frequency limit divided by it), in ``(0, 1]``; default 0.5.
@@ -261,9 +266,12 @@ class FeelOptimalOptions:
         default :data:`DEFAULT_BOX_SAMPLES` (the edge midpoints).
     frequencies : tuple of float
         Frequency grid of the feel terms [Hz]; default :data:`DEFAULT_FREQUENCIES`.
-    joint : bool
-        Finish with the NLP over all speeds (exact smoothness coupling); False keeps
-        the continuation sweep's result (faster, the smoothness term one-sided).
+    knot_spacing : float
+        Relative spacing of the schedule's knots, in ``[0, 1]``: from each knot the
+        next one is the highest grid speed at most ``1 + knot_spacing`` times it (at
+        least the next grid speed; the lowest and the highest speed are knots).
+        Between knots ``v K(v)`` is linear, as the exported tables interpolate it.
+        Default 0.1 (45 knots on 1–40 m/s by 0.1 m/s); 0 makes every grid speed a knot.
     penalty : float
         Weight of the region-shift slack per 1/s, relative to the objective, ``> 0``;
         default 1e4 (large against the objective, so the slack is 0 wherever the
@@ -281,7 +289,7 @@ class FeelOptimalOptions:
     stiffness_box: float = 0.2
     box_samples: tuple[tuple[float, float], ...] = DEFAULT_BOX_SAMPLES
     frequencies: tuple[float, ...] = DEFAULT_FREQUENCIES
-    joint: bool = True
+    knot_spacing: float = 0.1
     penalty: float = 1e4
     tolerance: float = 1e-8
     max_iterations: int = 3000
@@ -302,7 +310,14 @@ class FeelOptimalOptions:
             ),
             "box_samples": _samples(self.box_samples),
             "frequencies": _frequencies(self.frequencies),
-            "joint": _validate.flag(p + "joint", self.joint),
+            "knot_spacing": _validate.bounded(
+                p + "knot_spacing",
+                self.knot_spacing,
+                low=0.0,
+                high=1.0,
+                low_inclusive=True,
+                high_inclusive=True,
+            ),
             "penalty": _validate.positive(p + "penalty", self.penalty),
             "tolerance": _validate.positive(p + "tolerance", self.tolerance),
             "max_iterations": _validate.integer(
@@ -322,14 +337,15 @@ class FeelOptimalOptions:
             "stiffness_box": self.stiffness_box,
             "box_samples": [list(s) for s in self.box_samples],
             "frequencies": list(self.frequencies),
-            "joint": self.joint,
+            "knot_spacing": self.knot_spacing,
             "penalty": self.penalty,
             "tolerance": self.tolerance,
             "max_iterations": self.max_iterations,
         }
 
-    def regions(self, region: PoleRegion) -> tuple[PoleRegion, PoleRegion]:
-        """The nominal design region and the robust region derived from ``region``.
+    def regions(self, region: PoleRegion) -> tuple[PoleRegion, PoleRegion, PoleRegion]:
+        """The nominal design region, the robust design region and the robust region
+        derived from ``region`` (the design regions tightened by ``region_margin``).
 
         Raises
         ------
@@ -353,7 +369,12 @@ class FeelOptimalOptions:
             damping_ratio=region.damping_ratio * f,
             frequency=region.frequency / f,
         )
-        return nominal, robust
+        robust_design = PoleRegion(
+            decay=robust.decay * m,
+            damping_ratio=robust.damping_ratio * m,
+            frequency=robust.frequency / m,
+        )
+        return nominal, robust_design, robust
 
 
 # ----------------------------------------------------------------------- results
@@ -364,27 +385,38 @@ class FeelOptimalStats:
     Attributes
     ----------
     sweep_iterations : int
-        IPOPT iterations of the continuation sweep, summed over the speeds.
+        IPOPT iterations of the continuation sweep, summed over its speeds (0 with a
+        given warm start).
     sweep_failures : int
         Speeds at which IPOPT did not report success in the sweep.
-    joint : bool
-        Whether the NLP over all speeds was solved.
     iterations : int
-        IPOPT iterations of the NLP over all speeds (0 without it).
+        IPOPT iterations of the joint NLP, summed over its rounds.
+    rounds : int
+        Solves of the joint NLP (1, plus one per growth of its active sets).
+    knots : int
+        Knots of the schedule.
+    constrained_speeds : int
+        Grid speeds whose poles the joint NLP constrained (the knots and the speeds
+        its active set added).
+    polynomials : int
+        Closed-loop polynomials (nominal and box points) in the last joint NLP.
     return_status : str
-        IPOPT's return status of the final solve (the joint NLP, or the last speed of
-        the sweep without it).
+        IPOPT's return status of the last joint NLP.
     success : bool
-        IPOPT's success flag of the final solve(s) (every sweep solve without the
-        joint NLP).
+        IPOPT's success flag of the last joint NLP.
     setup_time, sweep_time, joint_time, verify_time : float
-        Wall times [s]: plant data and warm start, sweep, joint NLP, verification.
+        Wall times [s]: plant data, feel terms and the knots' objective; the
+        continuation sweep; the joint NLP's rounds with their eigenvalues; the
+        verification.
     """
 
     sweep_iterations: int
     sweep_failures: int
-    joint: bool
     iterations: int
+    rounds: int
+    knots: int
+    constrained_speeds: int
+    polynomials: int
     return_status: str
     success: bool
     setup_time: float
@@ -402,8 +434,11 @@ class FeelOptimalStats:
         return {
             "sweep_iterations": self.sweep_iterations,
             "sweep_failures": self.sweep_failures,
-            "joint": self.joint,
             "iterations": self.iterations,
+            "rounds": self.rounds,
+            "knots": self.knots,
+            "constrained_speeds": self.constrained_speeds,
+            "polynomials": self.polynomials,
             "return_status": self.return_status,
             "success": self.success,
             "setup_time": self.setup_time,
@@ -435,10 +470,17 @@ class FeelOptimalResult:
     states : tuple of str
         ``("beta", "r", "phi_dot", "phi")``, the order of ``K``.
     K : numpy.ndarray
-        ``(N, 4)`` gains, **u = −K x** [V per state unit].
-    region, design_region, robust_region : PoleRegion
-        The region asked for, the tightened one the nominal loop is designed for and
-        the one of the stiffness box.
+        ``(N, 4)`` gains, **u = −K x** [V per state unit]; ``v K(v)`` is linear in
+        ``v`` between neighbouring knots.
+    knots : numpy.ndarray
+        ``(n_knots,)`` the speeds of the knots [m/s] (grid speeds, increasing).
+    constrained : numpy.ndarray
+        ``(N,)`` bool: the speed's poles were constraints of the joint NLP (the knots
+        and the speeds its active set added); every speed is verified.
+    region, design_region, robust_design_region, robust_region : PoleRegion
+        The region asked for, the tightened one the nominal loop is designed for, the
+        tightened robust one the box loops are designed for, and the robust one they
+        are verified against.
     options : FeelOptimalOptions
         The options used (weights included).
     convention : {"iso", "paper"}
@@ -460,7 +502,8 @@ class FeelOptimalResult:
         The same over a 5 × 5 grid of the box (checked after the solve, not designed
         for).
     shift : numpy.ndarray
-        Region shift the solver needed [1/s] (0 where the constraints are met).
+        Region shift the solver needed [1/s] (0 where the constraints are met),
+        interpolated linearly between the constrained speeds.
     region_feasible : numpy.ndarray
         ``(N,)`` bool: nominal poles in ``region``, box poles in ``robust_region`` and
         the torque gradient within the tolerance, all verified.
@@ -477,8 +520,11 @@ class FeelOptimalResult:
     speeds: FloatArray
     states: tuple[str, ...]
     K: FloatArray
+    knots: FloatArray
+    constrained: BoolArray
     region: PoleRegion
     design_region: PoleRegion
+    robust_design_region: PoleRegion
     robust_region: PoleRegion
     options: FeelOptimalOptions
     convention: Convention
@@ -498,6 +544,8 @@ class FeelOptimalResult:
         for name in (
             "speeds",
             "K",
+            "knots",
+            "constrained",
             "torque_gradient",
             "reference_torque_gradient",
             "gradient_error",
@@ -754,105 +802,70 @@ def _speed_weights(v: FloatArray) -> FloatArray:
 
 
 # ----------------------------------------------------------------------- the NLP
-@dataclass(frozen=True)
-class _Layout:
-    """Sizes of one speed's variables and parameters (see :func:`_stage_functions`)."""
-
-    n_poly: int
-    disk: bool
-
-    @property
-    def n_z(self) -> int:
-        return _NK + 1 + 4 * self.n_poly
-
-    @property
-    def n_p(self) -> int:
-        # H, g, c, rho, tg ; per polynomial: p0 (4), N (16), row scale (4), alpha,
-        # zeta, omega, sector scales (2), disk scales (6)
-        return 16 + 4 + 1 + 1 + 5 + self.n_poly * (4 + 16 + 4 + 3 + 2 + 6)
-
-    @property
-    def n_eq(self) -> int:
-        return 4 * self.n_poly
-
-    @property
-    def n_in(self) -> int:
-        return 1 + self.n_poly * 2 * (1 + (3 if self.disk else 0))
-
-    @property
-    def n_g(self) -> int:
-        return self.n_eq + self.n_in
+def _poly_rows(disk: bool) -> int:
+    """Rows of one plant polynomial: 4 equalities, then per quadratic a sector row
+    (and three disk rows with a frequency limit)."""
+    return 4 + 2 * (1 + (3 if disk else 0))
 
 
-@lru_cache(maxsize=4)
-def _stage_functions(
-    layout: _Layout,
-) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function, ca.Function]:
-    """One speed's objective and constraints and their derivatives (SX).
+@lru_cache(maxsize=2)
+def _poly_functions(disk: bool) -> dict[str, ca.Function]:
+    """One plant polynomial's rows and their derivatives (SX, built once).
 
-    Variables ``z = [Kt (4), t, (β₁, γ₁, β₂, γ₂) per polynomial]``, all normalised:
-    ``Kt`` Bryson-scaled gains, ``t`` the region shift and the shifted quadratic
-    coefficients in units of the speed's frequency scale ``ω₀`` (``ŝ = s / ω₀``).
-    Quadratic ``i`` of a polynomial is ``ŝ² + b ŝ + c`` in the shifted variable
-    ``μ = ŝ − t``, with ``b = β + 2α``, ``c = γ + αβ + α²`` (so ``β, γ >= 0`` is the
-    decay condition) and ``b² − 4ζ²c >= 0`` the sector. Constraints: the equalities
-    ``(coef(Kt) − prod) / scale`` first, then the torque-gradient row, then the
-    sector rows and (with a frequency limit) three disk rows per quadratic.
+    Inputs ``(Kt, t, q, p)``: the Bryson-scaled gains of its speed, the speed's region
+    shift ``t`` and the shifted quadratic coefficients ``q = (β₁, γ₁, β₂, γ₂)``, both
+    in units of the speed's frequency scale ``ω₀`` (``ŝ = s / ω₀``), and the
+    polynomial's :data:`_P_POLY` parameters: ``p0`` (4), ``N`` (16, coefficient ×
+    gain), the equality scales (4), ``α``, ``ζ``, ``ω``, the sector scales (2) and the
+    disk scales (6). Quadratic ``i`` is ``ŝ² + b ŝ + c`` in the shifted variable
+    ``μ = ŝ − t``, with ``b = β + 2α`` and ``c = γ + αβ + α²`` (so ``β, γ >= 0`` is
+    the decay condition); the rows are ``(p0 + N Kt − coefficients of the product) /
+    scale`` and ``(b² − 4ζ²c) / scale`` per quadratic (the sector), with a frequency
+    limit also ``ω² − c``, ``2ω − b`` and ``ω² − bω + c``. They are affine in ``Kt``.
+
+    Returns the functions ``rows``, ``jac_K``, ``jac_t``, ``jac_q`` and the parts
+    ``hess_tt``, ``hess_tq`` and ``hess_qq`` (upper triangle) of the Hessian of
+    ``λ' rows`` in ``(t, q)`` (extra input ``λ``).
     """
-    z = ca.SX.sym("z", layout.n_z)
-    p = ca.SX.sym("p", layout.n_p)
-    pos = [0]
-
-    def take(n: int) -> ca.SX:
-        out = p[pos[0] : pos[0] + n]
-        pos[0] += n
-        return out
-
-    Kt = z[:_NK]
-    t = z[_NK]
-    H = ca.reshape(take(16), 4, 4)
-    g = take(4)
-    c = take(1)
-    rho = take(1)
-    tg = take(5)
-    f = ca.dot(Kt, ca.mtimes(H, Kt)) + 2 * ca.dot(g, Kt) + c + rho * t
-    eqs, ineqs = [], [tg[0] + ca.dot(tg[1:], Kt)]
-    for j in range(layout.n_poly):
-        p0 = take(4)
-        Nj = ca.reshape(take(16), 4, 4)  # coefficient x gain
-        row = take(4)
-        alpha, zeta, omega = take(1), take(1), take(1)
-        hs = take(2)
-        ds = take(6)
-        q = z[_NK + 1 + 4 * j : _NK + 5 + 4 * j]
-        quads = []
-        for i in range(2):
-            beta, gamma = q[2 * i], q[2 * i + 1]
-            bm = beta + 2 * alpha
-            cm = gamma + alpha * beta + alpha**2
-            quads.append((bm, cm, bm - 2 * t, cm - bm * t + t**2))
-        (_, _, b1, c1), (_, _, b2, c2) = quads
-        prod = ca.vertcat(c1 * c2, b1 * c2 + b2 * c1, c1 + c2 + b1 * b2, b1 + b2)
-        eqs.append((p0 + ca.mtimes(Nj, Kt) - prod) / row)
-        for i, (bm, cm, _, _) in enumerate(quads):
-            ineqs.append((bm**2 - 4 * zeta**2 * cm) / hs[i])
-            if layout.disk:
-                ineqs.append((omega**2 - cm) / ds[3 * i])
-                ineqs.append((2 * omega - bm) / ds[3 * i + 1])
-                ineqs.append((omega**2 - bm * omega + cm) / ds[3 * i + 2])
-    gg = ca.vertcat(*eqs, *ineqs)
-    lam_f = ca.SX.sym("lam_f")
-    lam_g = ca.SX.sym("lam_g", gg.numel())
-    hess = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, gg), z)[0])
-    # the objective and the constraints apart: IPOPT evaluates them separately, and a
-    # mapped call computes every output of its function
-    return (
-        ca.Function("feel_stage_f", [z, p], [f]),
-        ca.Function("feel_stage_g", [z, p], [gg]),
-        ca.Function("feel_stage_grad", [z, p], [f, ca.gradient(f, z)]),
-        ca.Function("feel_stage_jac", [z, p], [gg, ca.jacobian(gg, z)]),
-        ca.Function("feel_stage_hess", [z, p, lam_f, lam_g], [hess]),
-    )
+    Kt = ca.SX.sym("Kt", _NK)
+    t = ca.SX.sym("t")
+    q = ca.SX.sym("q", 4)
+    p = ca.SX.sym("p", _P_POLY)
+    p0 = p[0:4]
+    Nj = ca.reshape(p[4:20], 4, 4)
+    row = p[20:24]
+    alpha, zeta, omega = p[24], p[25], p[26]
+    hs = p[27:29]
+    ds = p[29:35]
+    quads = []
+    for i in range(2):
+        beta, gamma = q[2 * i], q[2 * i + 1]
+        bm = beta + 2 * alpha
+        cm = gamma + alpha * beta + alpha**2
+        quads.append((bm, cm, bm - 2 * t, cm - bm * t + t**2))
+    (_, _, b1, c1), (_, _, b2, c2) = quads
+    prod = ca.vertcat(c1 * c2, b1 * c2 + b2 * c1, c1 + c2 + b1 * b2, b1 + b2)
+    rows = [(p0 + ca.mtimes(Nj, Kt) - prod) / row]
+    for i, (bm, cm, _, _) in enumerate(quads):
+        rows.append((bm**2 - 4 * zeta**2 * cm) / hs[i])
+        if disk:
+            rows.append((omega**2 - cm) / ds[3 * i])
+            rows.append((2 * omega - bm) / ds[3 * i + 1])
+            rows.append((omega**2 - bm * omega + cm) / ds[3 * i + 2])
+    g = ca.vertcat(*rows)
+    lam = ca.SX.sym("lam", g.numel())
+    tq = ca.vertcat(t, q)
+    H = ca.hessian(ca.dot(lam, g), tq)[0]
+    args = [Kt, t, q, p]
+    return {
+        "rows": ca.Function("feel_rows", args, [g]),
+        "jac_K": ca.Function("feel_rows_jac_K", args, [ca.jacobian(g, Kt)]),
+        "jac_t": ca.Function("feel_rows_jac_t", args, [ca.jacobian(g, t)]),
+        "jac_q": ca.Function("feel_rows_jac_q", args, [ca.jacobian(g, q)]),
+        "hess_tt": ca.Function("feel_rows_hess_tt", [*args, lam], [H[0, 0]]),
+        "hess_tq": ca.Function("feel_rows_hess_tq", [*args, lam], [H[0, 1:]]),
+        "hess_qq": ca.Function("feel_rows_hess_qq", [*args, lam], [ca.triu(H[1:, 1:])]),
+    }
 
 
 def _ipopt_options(tolerance: float, max_iterations: int, warm: bool) -> dict[str, Any]:
@@ -879,113 +892,243 @@ def _ipopt_options(tolerance: float, max_iterations: int, warm: bool) -> dict[st
     return opts
 
 
-@lru_cache(maxsize=16)
-def _solver(
-    counts: tuple[int, ...], disk: bool, warm: bool, tolerance: float, max_iterations: int
-) -> ca.Function:
-    """IPOPT over ``len(counts)`` speeds, speed ``k`` with ``counts[k]`` plant polynomials.
+def _sorted_sparsity(
+    nrow: int, ncol: int, rows: NDArray[np.intp], cols: NDArray[np.intp]
+) -> tuple[ca.Sparsity, NDArray[np.intp]]:
+    """Sparsity of distinct ``(row, col)`` pairs and the order that sorts the pairs
+    column-major (CasADi's order of the nonzeros)."""
+    order = np.lexsort((rows, cols))
+    sp = ca.Sparsity.triplet(nrow, ncol, rows[order].tolist(), cols[order].tolist())
+    return sp, order
 
-    The speeds with the same count form a group whose per-speed functions are mapped
-    together; the variables, parameters and constraints are stored group after group
-    (ascending count, speeds in increasing order within a group). The parameters end
-    with the ``N − 1`` smoothness weights of the gaps in speed order. Cached: the plant
-    data are parameters, only this structure is built.
+
+def _cast(
+    mapped: ca.MX,
+    block: ca.Sparsity,
+    shape: tuple[int, int],
+    row_offset: NDArray[np.intp],
+    col_offset: NDArray[np.intp],
+    col_fixed: NDArray[np.intp] | None = None,
+) -> ca.MX:
+    """The output of a function with output sparsity ``block`` mapped over ``n``
+    copies, placed as a sparse ``shape`` matrix: copy ``k``'s entries shifted by
+    ``row_offset[k]`` rows and ``col_offset[k]`` columns (or all in column
+    ``col_fixed[k]``). The copies must come in CasADi's column-major order, which the
+    callers' layouts guarantee (checked)."""
+    br, bc = (np.array(x, dtype=np.intp) for x in block.get_triplet())
+    n = row_offset.size
+    rows = (br[None, :] + row_offset[:, None]).ravel()
+    if col_fixed is None:
+        cols = (bc[None, :] + col_offset[:, None]).ravel()
+    else:
+        cols = np.repeat(col_fixed, br.size)
+    sp, order = _sorted_sparsity(shape[0], shape[1], rows, cols)
+    if not np.array_equal(order, np.arange(n * br.size)):
+        raise RuntimeError("internal error: a mapped block is not in column-major order")
+    return ca.sparsity_cast(mapped, sp)
+
+
+@dataclass(frozen=True)
+class _Structure:
+    """Everything an NLP's structure depends on (the solver's cache key).
+
+    Variables: the knots' Bryson-scaled gains (knot after knot), one region shift per
+    constrained speed, four factor coefficients per polynomial. ``left``, ``right``,
+    ``a``, ``b``: per constrained speed, its gains ``a K[left] + b K[right]`` from the
+    knots' (``b = 0``, ``left = right`` at a knot); ``poly_speed``: the constrained
+    speed of each polynomial (non-decreasing); ``grid_left``, ``grid_right``: the knots
+    each torque-gradient row depends on. Rows: every polynomial's (see
+    :func:`_poly_functions`), then one torque-gradient row per grid speed.
     """
-    N = len(counts)
-    groups = _groups(counts)
-    layouts = {m: _Layout(n_poly=m, disk=disk) for m, _ in groups}
-    nx = sum(layouts[m].n_z * len(ks) for m, ks in groups)
-    npar = sum(layouts[m].n_p * len(ks) for m, ks in groups)
-    ngt = sum(layouts[m].n_g * len(ks) for m, ks in groups)
-    x = ca.MX.sym("x", nx)
-    pv = ca.MX.sym("p", npar + N - 1)
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", ngt)
-    fs, gs, grs, Js, Hs, Ks = [], [], [], [], [], []
-    ox = op = og = 0
-    for m, ks in groups:
-        lay, n = layouts[m], len(ks)
-        f_fn, g_fn, grad, jac, hess = _stage_functions(lay)
-        Z = ca.reshape(x[ox : ox + lay.n_z * n], lay.n_z, n)
-        Pm = ca.reshape(pv[op : op + lay.n_p * n], lay.n_p, n)
-        Lg = ca.reshape(lam_g[og : og + lay.n_g * n], lay.n_g, n)
-        fs.append(ca.sum2(f_fn.map(n)(Z, Pm)))
-        gs.append(ca.vec(g_fn.map(n)(Z, Pm)))
-        grs.append(grad.map(n)(Z, Pm)[1])
-        Js.append(ca.sparsity_cast(jac.map(n)(Z, Pm)[1], ca.diagcat(*([jac.sparsity_out(1)] * n))))
-        Hm = hess.map(n, [False, False, True, False], [False])(Z, Pm, lam_f, Lg)
-        Hs.append(ca.sparsity_cast(Hm, ca.diagcat(*([hess.sparsity_out(0)] * n))))
-        Ks.append(Z[:_NK, :])
-        ox += lay.n_z * n
-        op += lay.n_p * n
-        og += lay.n_g * n
-    f = sum(fs[1:], fs[0])
-    Hl = ca.diagcat(*Hs)
-    if N > 1:
-        # the smoothness, in speed order: where each speed's gains are in x
-        pos = np.empty(N, dtype=int)  # column of speed k in horzcat(Ks)
-        start = np.empty(N, dtype=int)  # index in x of speed k's first gain
-        col = base = 0
-        for m, ks in groups:
-            nz = layouts[m].n_z
-            for i, k in enumerate(ks):
-                pos[k] = col + i
-                start[k] = base + i * nz
-            col += len(ks)
-            base += nz * len(ks)
-        Kall = ca.horzcat(*Ks)
-        Kt = Kall[:, pos.tolist()]
-        ws = pv[npar:]
-        dK = Kt[:, 1:] - Kt[:, :-1]
-        f = f + ca.sum2(ws.T * ca.sum1(dK**2))
-        wd = ca.repmat(ws.T, _NK, 1) * dK
-        zero = ca.MX.zeros(_NK, 1)
-        gK = 2 * (ca.horzcat(zero, wd) - ca.horzcat(wd, zero))  # speed order
-        inv = np.argsort(pos)  # speed of each column of Kall
-        gK_all = gK[:, inv.tolist()]
-        col = 0
-        for gi, (m, ks) in enumerate(groups):
-            nz = layouts[m].n_z
-            grs[gi] = grs[gi] + ca.vertcat(
-                gK_all[:, col : col + len(ks)], ca.MX.zeros(nz - _NK, len(ks))
-            )
-            col += len(ks)
-        wpad = ca.vertcat(0, ws, 0)
-        dvals = 2 * (wpad[:-1] + wpad[1:])  # (N,) speed order
+
+    n_knots: int
+    left: tuple[int, ...]
+    right: tuple[int, ...]
+    a: tuple[float, ...]
+    b: tuple[float, ...]
+    poly_speed: tuple[int, ...]
+    grid_left: tuple[int, ...]
+    grid_right: tuple[int, ...]
+    disk: bool
+
+    @property
+    def n_speeds(self) -> int:
+        return len(self.left)
+
+    @property
+    def n_polys(self) -> int:
+        return len(self.poly_speed)
+
+    @property
+    def n_grid(self) -> int:
+        return len(self.grid_left)
+
+    @cached_property
+    def hessian(self) -> tuple[ca.Sparsity, NDArray[np.intp], NDArray[np.intp]]:
+        """The knots' quadratic: 4 × 4 blocks of knots at most two apart (symmetric),
+        with the ``(row, col)`` of its nonzeros in order."""
+        nk = self.n_knots
+        i, j = np.meshgrid(np.arange(nk), np.arange(nk), indexing="ij")
+        near = np.abs(i - j) <= 2
+        bi, bj = i[near], j[near]
+        r4, c4 = np.meshgrid(np.arange(_NK), np.arange(_NK), indexing="ij")
+        rows = (_NK * bi[:, None] + r4.ravel()[None, :]).ravel()
+        cols = (_NK * bj[:, None] + c4.ravel()[None, :]).ravel()
+        sp, order = _sorted_sparsity(_NK * nk, _NK * nk, rows, cols)
+        return sp, rows[order], cols[order]
+
+    @cached_property
+    def gradient(self) -> tuple[ca.Sparsity, NDArray[np.intp], NDArray[np.intp]]:
+        """The torque-gradient rows in the knots' gains, with the ``(row, col)`` of
+        their nonzeros in order."""
+        lo, hi = np.array(self.grid_left), np.array(self.grid_right)
+        k = np.arange(self.n_grid)
+        knots = np.concatenate([lo, hi[hi != lo]])
+        where = np.concatenate([k, k[hi != lo]])
+        rows = np.repeat(where, _NK)
+        cols = (_NK * knots[:, None] + np.arange(_NK)[None, :]).ravel()
+        sp, order = _sorted_sparsity(self.n_grid, _NK * self.n_knots, rows, cols)
+        return sp, rows[order], cols[order]
+
+    def poly_gains(self) -> ca.DM:
+        """``(4 P, 4 n_knots)``: the gains of every polynomial's speed from the knots'."""
         rows, cols, vals = [], [], []
-        for k in range(N):
-            for i in range(_NK):
-                rows.append(int(start[k] + i))
-                cols.append(int(start[k] + i))
-                vals.append(dvals[k])
-        for k in range(N - 1):
-            for i in range(_NK):
-                a, b = int(start[k] + i), int(start[k + 1] + i)
-                rows.append(min(a, b))
-                cols.append(max(a, b))
-                vals.append(-2 * ws[k])
-        order = np.lexsort((np.array(rows), np.array(cols)))  # column-major, as CasADi
-        sp = ca.Sparsity.triplet(nx, nx, [rows[i] for i in order], [cols[i] for i in order])
-        Hl = Hl + lam_f * ca.MX(sp, ca.vertcat(*[vals[i] for i in order]))
-    g = ca.vertcat(*gs)
-    gr = ca.vertcat(*[ca.vec(x_) for x_ in grs])
-    J = ca.diagcat(*Js)
+        for k, s in enumerate(self.poly_speed):
+            lo, hi = self.left[s], self.right[s]
+            terms = (
+                [(lo, self.a[s] + self.b[s])] if lo == hi else [(lo, self.a[s]), (hi, self.b[s])]
+            )
+            for knot, w in terms:
+                for i in range(_NK):
+                    rows.append(_NK * k + i)
+                    cols.append(_NK * knot + i)
+                    vals.append(w)
+        sp, order = _sorted_sparsity(
+            _NK * self.n_polys, _NK * self.n_knots, np.array(rows), np.array(cols)
+        )
+        return ca.DM(sp, np.array(vals)[order].tolist())
+
+
+def _nlp_functions(st: _Structure) -> dict[str, ca.MX]:
+    """The NLP of a structure and its derivatives (MX, from the mapped per-polynomial
+    SX functions and the constant quadratic and linear parts).
+
+    Objective ``x_K' H x_K + 2 g' x_K + ρ' t``. Parameters: the nonzeros of ``H``
+    (see :attr:`_Structure.hessian`), ``g``, the nonzeros of the torque-gradient rows
+    ``G`` (see :attr:`_Structure.gradient`) and their constants ``g0`` (rows
+    ``g0 + G x_K``), the shift penalties ``ρ`` and every polynomial's parameters.
+
+    Returns the symbols ``x``, ``p``, ``lam_f``, ``lam_g`` and the expressions ``f``,
+    ``g``, ``grad_f``, ``jac_g`` and ``hess`` (upper triangle of the Hessian of
+    ``lam_f f + lam_g' g``).
+    """
+    fn = _poly_functions(st.disk)
+    nk, ns, P, ng = st.n_knots, st.n_speeds, st.n_polys, st.n_grid
+    nK, r = _NK * nk, _poly_rows(st.disk)
+    Hsp, _, _ = st.hessian
+    Gsp, _, _ = st.gradient
+    nx = nK + ns + 4 * P
+    x = ca.MX.sym("x", nx)
+    pv = ca.MX.sym("p", Hsp.nnz() + nK + Gsp.nnz() + ng + ns + _P_POLY * P)
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", r * P + ng)
+    o = 0
+
+    def take(n: int) -> ca.MX:
+        nonlocal o
+        out = pv[o : o + n]
+        o += n
+        return out
+
+    H = ca.MX(Hsp, take(Hsp.nnz()))
+    gq = take(nK)
+    G = ca.MX(Gsp, take(Gsp.nnz()))
+    g0 = take(ng)
+    rho = take(ns)
+    Pp = ca.reshape(take(_P_POLY * P), _P_POLY, P)
+    xK, xt, xq = x[:nK], x[nK : nK + ns], x[nK + ns :]
+    S = st.poly_gains()
+    Kt = ca.reshape(ca.mtimes(S, xK), _NK, P)
+    speed = list(st.poly_speed)
+    tp = xt[speed].T
+    Q = ca.reshape(xq, 4, P)
+    Lg = ca.reshape(lam_g[: r * P], r, P)
+    args = (Kt, tp, Q, Pp)
+    k = np.arange(P, dtype=np.intp)
+    rows = ca.vec(fn["rows"].map(P)(*args))
+    JK = _cast(
+        fn["jac_K"].map(P)(*args), fn["jac_K"].sparsity_out(0), (r * P, _NK * P), r * k, _NK * k
+    )
+    Jt = _cast(
+        fn["jac_t"].map(P)(*args), fn["jac_t"].sparsity_out(0), (r * P, ns), r * k, k,
+        col_fixed=np.array(speed, dtype=np.intp),
+    )  # fmt: skip
+    Jq = _cast(fn["jac_q"].map(P)(*args), fn["jac_q"].sparsity_out(0), (r * P, 4 * P), r * k, 4 * k)
+    J = ca.vertcat(
+        ca.horzcat(ca.mtimes(JK, S), Jt, Jq),
+        ca.horzcat(G, ca.MX(ca.Sparsity(ng, ns + 4 * P))),
+    )
+    # the Hessian of the rows in (t, q): t-t summed per speed, t-q and q-q per polynomial
+    htt = fn["hess_tt"].map(P)(*args, Lg)
+    if fn["hess_tt"].sparsity_out(0).nnz() > 0:
+        summed = ca.DM(
+            ca.Sparsity.triplet(ns, P, speed, list(range(P))), np.ones(P).tolist()
+        )  # rows sorted by speed, so already column-major
+        Htt = ca.MX(ca.Sparsity.diag(ns), ca.mtimes(summed, htt.T))
+    else:
+        Htt = ca.MX(ca.Sparsity(ns, ns))
+    Htq = _cast(
+        fn["hess_tq"].map(P)(*args, Lg), fn["hess_tq"].sparsity_out(0), (ns, 4 * P),
+        np.array(speed, dtype=np.intp), 4 * k,
+    )  # fmt: skip
+    Hqq = _cast(
+        fn["hess_qq"].map(P)(*args, Lg), fn["hess_qq"].sparsity_out(0), (4 * P, 4 * P), 4 * k, 4 * k
+    )
+    Hl = ca.blockcat(
+        [
+            [lam_f * ca.triu(H + H.T), ca.MX(ca.Sparsity(nK, ns)), ca.MX(ca.Sparsity(nK, 4 * P))],
+            [ca.MX(ca.Sparsity(ns, nK)), Htt, Htq],
+            [ca.MX(ca.Sparsity(4 * P, nK)), ca.MX(ca.Sparsity(4 * P, ns)), Hqq],
+        ]
+    )
+    f = ca.dot(xK, ca.mtimes(H, xK)) + 2 * ca.dot(gq, xK) + ca.dot(rho, xt)
+    grad = ca.vertcat(ca.mtimes(H + H.T, xK) + 2 * gq, rho, ca.MX.zeros(4 * P, 1))
+    return {
+        "x": x,
+        "p": pv,
+        "lam_f": lam_f,
+        "lam_g": lam_g,
+        "f": f,
+        "g": ca.vertcat(rows, g0 + ca.mtimes(G, xK)),
+        # dense: IPOPT reads every entry of the gradient (a sparse output would leave
+        # its structural zeros unwritten in the evaluation buffers)
+        "grad_f": ca.densify(grad),
+        "jac_g": J,
+        "hess": Hl,
+    }
+
+
+@lru_cache(maxsize=8)
+def _solver(st: _Structure, warm: bool, tolerance: float, max_iterations: int) -> ca.Function:
+    """IPOPT on the NLP of :func:`_nlp_functions` (cached per structure: the plant data
+    are parameters)."""
+    e = _nlp_functions(st)
+    x, pv, lam_f, lam_g = e["x"], e["p"], e["lam_f"], e["lam_g"]
     opts = _ipopt_options(tolerance, max_iterations, warm)
-    opts["grad_f"] = ca.Function("nlp_grad_f", [x, pv], [f, gr], ["x", "p"], ["f", "grad_f_x"])
-    opts["jac_g"] = ca.Function("nlp_jac_g", [x, pv], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    opts["grad_f"] = ca.Function(
+        "nlp_grad_f", [x, pv], [e["f"], e["grad_f"]], ["x", "p"], ["f", "grad_f_x"]
+    )
+    opts["jac_g"] = ca.Function(
+        "nlp_jac_g", [x, pv], [e["g"], e["jac_g"]], ["x", "p"], ["g", "jac_g_x"]
+    )
     opts["hess_lag"] = ca.Function(
         "nlp_hess_l",
         [x, pv, lam_f, lam_g],
-        [Hl],
+        [e["hess"]],
         ["x", "p", "lam_f", "lam_g"],
         ["triu_hess_gamma_x_x"],
     )
-    return ca.nlpsol("feel_optimal", "ipopt", {"x": x, "p": pv, "f": f, "g": g}, opts)
-
-
-def _groups(counts: tuple[int, ...]) -> list[tuple[int, list[int]]]:
-    """``(count, speeds)`` per distinct count, ascending; speeds in increasing order."""
-    return [(m, [k for k, c in enumerate(counts) if c == m]) for m in sorted(set(counts))]
+    return ca.nlpsol("feel_optimal", "ipopt", {"x": x, "p": pv, "f": e["f"], "g": e["g"]}, opts)
 
 
 class _Buffered:
@@ -1016,23 +1159,134 @@ class _Buffered:
         return out, dict(self.buf.stats())
 
 
-# ----------------------------------------------------------------------- data
 @dataclass
-class _NlpData:
-    """Numeric parameters, bounds and normalisation of every speed."""
+class _Outcome:
+    """One solve: the variables and multipliers, IPOPT's iterations, status, success."""
 
-    layout: _Layout
+    x: FloatArray
+    lam_x: FloatArray
+    lam_g: FloatArray
+    iterations: int
+    status: str
+    success: bool
+
+
+def _solve(
+    st: _Structure,
+    options: FeelOptimalOptions,
+    *,
+    H: FloatArray,
+    g: FloatArray,
+    G: FloatArray,
+    g0: FloatArray,
+    rho: FloatArray,
+    polys: FloatArray,
+    x0: FloatArray,
+    lam_x0: FloatArray,
+    lam_g0: FloatArray | None,
+    tolerance: float | None = None,
+) -> _Outcome:
+    """Solve the NLP of ``st`` with dense ``H`` ``(4 n_knots,)²`` and ``G``
+    ``(n_grid, 4 n_knots)`` (their nonzeros are taken), the polynomials' parameters
+    ``polys`` ``(P, 35)``, from ``x0``; primal-dual (IPOPT's warm start) when
+    ``lam_g0`` is given."""
+    warm = lam_g0 is not None
+    tol = options.tolerance if tolerance is None else tolerance
+    S = _Buffered(_solver(st, warm, tol, options.max_iterations))
+    _, hr, hc = st.hessian
+    _, gr, gc = st.gradient
+    nK, ns, P = _NK * st.n_knots, st.n_speeds, st.n_polys
+    n_in = _poly_rows(st.disk) - 4
+    poly_lb = np.r_[np.zeros(4), np.full(n_in, _EPS)]
+    poly_ub = np.r_[np.zeros(4), np.full(n_in, np.inf)]
+    gtol = options.gradient_tolerance
+    out, stats = S(
+        x0=x0,
+        p=np.concatenate([H[hr, hc], g, G[gr, gc], g0, rho, polys.ravel()]),
+        lbx=np.r_[np.full(nK, -np.inf), np.zeros(ns), np.full(4 * P, _EPS)],
+        ubx=np.full(nK + ns + 4 * P, np.inf),
+        lbg=np.r_[np.tile(poly_lb, P), np.full(st.n_grid, -gtol)],
+        ubg=np.r_[np.tile(poly_ub, P), np.full(st.n_grid, gtol)],
+        lam_x0=lam_x0,
+        lam_g0=np.zeros(_poly_rows(st.disk) * P + st.n_grid) if lam_g0 is None else lam_g0,
+    )
+    return _Outcome(
+        x=out["x"],
+        lam_x=out["lam_x"],
+        lam_g=out["lam_g"],
+        iterations=int(stats["iter_count"]),
+        status=str(stats["return_status"]),
+        success=bool(stats["success"]),
+    )
+
+
+# ----------------------------------------------------------------------- data
+@dataclass(frozen=True)
+class _Scales:
+    """Normalisation of every speed's polynomials: the frequency scale ``w0`` [1/s]
+    ``(N,)``, the scales of the equalities ``row`` ``(N, M, 4)``, of the sector rows
+    ``hs`` ``(N, M, 2)`` and of the disk rows ``ds`` ``(N, M, 6)`` (all positive)."""
+
+    w0: FloatArray
+    row: FloatArray
+    hs: FloatArray
+    ds: FloatArray
+
+    def at(self, v: FloatArray, speeds: FloatArray) -> _Scales:
+        """The scales given at ``speeds`` interpolated to ``v`` (log-linearly)."""
+
+        def interp(a: FloatArray) -> FloatArray:
+            flat = np.log(a.reshape(a.shape[0], -1))
+            out = _interpolate_rows(v, speeds, flat)
+            return np.asarray(np.exp(out).reshape((v.size, *a.shape[1:])), dtype=float)
+
+        return _Scales(
+            w0=interp(self.w0), row=interp(self.row), hs=interp(self.hs), ds=interp(self.ds)
+        )
+
+
+@dataclass(frozen=True)
+class _NlpData:
+    """Every speed's polynomials: their parameters ``polys`` ``(N, M, 35)`` (see
+    :func:`_poly_functions`), the normalisation and the regions per polynomial."""
+
     speeds: FloatArray
-    P: FloatArray  # (N, n_p)
-    w0: FloatArray  # (N,) frequency scale [1/s]
+    polys: FloatArray
+    scales: _Scales
     alpha: FloatArray  # (N, M) decay per polynomial [1/s]
     zeta: FloatArray  # (N, M)
     omega: FloatArray  # (N, M) [1/s], inf without a limit
-    smooth: FloatArray  # (N-1,) smoothness weights of the gap k, k+1
-    lbx: FloatArray
-    ubx: FloatArray
-    lbg: FloatArray
-    ubg: FloatArray
+
+    @property
+    def w0(self) -> FloatArray:
+        """``(N,)`` frequency scales [1/s]."""
+        return self.scales.w0
+
+    @property
+    def n_polys(self) -> int:
+        return int(self.polys.shape[1])
+
+    def take(self, idx: NDArray[np.intp]) -> _NlpData:
+        """The speeds ``idx``."""
+        return _NlpData(
+            speeds=self.speeds[idx],
+            polys=self.polys[idx],
+            scales=_take_scales(self.scales, idx),
+            alpha=self.alpha[idx],
+            zeta=self.zeta[idx],
+            omega=self.omega[idx],
+        )
+
+    def join(self, other: _NlpData) -> _NlpData:
+        """These speeds followed by ``other``'s."""
+        return _NlpData(
+            speeds=np.r_[self.speeds, other.speeds],
+            polys=np.concatenate([self.polys, other.polys]),
+            scales=_join_scales(self.scales, other.scales),
+            alpha=np.concatenate([self.alpha, other.alpha]),
+            zeta=np.concatenate([self.zeta, other.zeta]),
+            omega=np.concatenate([self.omega, other.omega]),
+        )
 
 
 def _regions_per_poly(
@@ -1045,16 +1299,20 @@ def _regions_per_poly(
     return alpha, zeta, omega
 
 
-def _shift_needed(ev: ComplexArray, alpha: FloatArray, zeta: FloatArray) -> FloatArray:
+def _shift_needed(
+    ev: ComplexArray, alpha: FloatArray, zeta: FloatArray, inside_by: float = 1.0
+) -> FloatArray:
     """Smallest shift ``t >= 0`` per speed with every ``λ − t`` in its decay and sector
-    region (1 % inside), by bisection; ``ev`` ``(N, M, 4)``, the limits ``(N, M)``.
+    region with both limits times ``inside_by``, by bisection (to about 1e-15 of the
+    poles' size); ``ev`` ``(N, M, 4)``, the limits ``(N, M)``. 0 where the poles are in
+    their regions already.
 
     A frequency limit is left out: shifting the region to the right does not relax it.
     """
 
     def inside(t: FloatArray) -> BoolArray:
         mu = ev - t[:, None, None]
-        a, z = alpha[..., None] * 1.01, zeta[..., None] * 1.01
+        a, z = alpha[..., None] * inside_by, zeta[..., None] * inside_by
         ok = (mu.real <= -a) & (-mu.real >= z * np.abs(mu)) & (mu.real < 0)
         out: BoolArray = np.all(ok, axis=(1, 2))
         return out
@@ -1077,20 +1335,34 @@ def _initial_point(
     mats: FloatArray, pl: _Plants, K: FloatArray, d: _NlpData, feel: _Feel
 ) -> FloatArray:
     """The NLP variables ``(N, n_z)`` of gains ``K`` ``(N, 4)``: poles of every box
-    plant, the shift that puts them in their regions, the shifted factors."""
+    plant, the shift that puts them 1 % inside their regions, the shifted factors."""
     ev = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :])
     return _variables_from_poles(np.asarray(ev, dtype=complex), K, d, feel)
 
 
-def _variables_from_poles(ev: ComplexArray, K: FloatArray, d: _NlpData, feel: _Feel) -> FloatArray:
-    t = _shift_needed(ev, d.alpha, d.zeta)
+def _variables_from_poles(
+    ev: ComplexArray, K: FloatArray, d: _NlpData, feel: _Feel, inside_by: float = 1.01
+) -> FloatArray:
+    """The full-layout variables of the poles ``ev`` ``(N, M, 4)`` of gains ``K``: the
+    shift that puts them ``inside_by`` inside their regions (an interior start for
+    IPOPT), the shifted factors."""
+    t = _shift_needed(ev, d.alpha, d.zeta, inside_by)
+    q = _factor_variables(ev - t[:, None, None], d)
+    N = K.shape[0]
+    return np.concatenate([K / feel.gain_scale, (t / d.w0)[:, None], q.reshape(N, -1)], axis=1)
+
+
+def _factor_variables(mu: ComplexArray, d: _NlpData) -> FloatArray:
+    """``(N, M, 4)`` shifted quadratic coefficients ``(β₁, γ₁, β₂, γ₂)`` of the shifted
+    poles ``mu`` ``(N, M, 4)`` [1/s], normalised; clipped to their bounds (a pole on or
+    outside its region's boundary)."""
     w0 = d.w0[:, None]
-    F = _quadratic_factors(ev - t[:, None, None])  # (N, M, 4) in 1/s units
+    F = _quadratic_factors(mu)  # (N, M, 4) in 1/s units
     b1, c1, b2, c2 = F[..., 0] / w0, F[..., 1] / w0**2, F[..., 2] / w0, F[..., 3] / w0**2
     a = d.alpha / w0
     q = np.stack([b1 - 2 * a, c1 - a * b1 + a**2, b2 - 2 * a, c2 - a * b2 + a**2], axis=-1)
-    N = K.shape[0]
-    return np.concatenate([K / feel.gain_scale, (t / d.w0)[:, None], q.reshape(N, -1)], axis=1)
+    out: FloatArray = np.maximum(q, _EPS)
+    return out
 
 
 def _nlp_data(
@@ -1101,11 +1373,12 @@ def _nlp_data(
     K_warm: FloatArray,
     design: PoleRegion,
     robust: PoleRegion,
-    options: FeelOptimalOptions,
+    scales: _Scales | None = None,
 ) -> _NlpData:
+    """Every speed's parameters and bounds, normalised at the gains ``K_warm`` (the
+    frequency scale from their nominal poles, the row scales from their factors) or
+    with the given ``scales``."""
     N, M = mats.shape[:2]
-    disk = math.isfinite(design.frequency)
-    layout = _Layout(n_poly=M, disk=disk)
     # characteristic polynomials det(sI − A_j + b K) = p0 + Σ_i K_i X_i (exact: rank one)
     p0 = np.empty((N, M, 5))
     Ncoef = np.empty((N, M, 4, 4))  # [k, j, gain, coefficient]
@@ -1113,17 +1386,49 @@ def _nlp_data(
         pp, X = adjugate_charpoly(mats[:, j], pl.b)
         p0[:, j] = pp
         Ncoef[:, j] = X * feel.gain_scale[None, :, None]
-    ev = np.linalg.eigvals(mats[:, 0] - pl.b[:, :, None] * K_warm[:, None, :])
-    mag = np.abs(ev)
-    mag = np.maximum(mag, 1e-3 * mag.max(axis=1, keepdims=True))
-    w0 = np.exp(np.mean(np.log(np.maximum(mag, 1e-300)), axis=1))  # geometric mean
     alpha, zeta, omega = _regions_per_poly(design, robust, M, N)
+    if scales is None:
+        scales = _scales(mats, pl, K_warm, p0, zeta, omega)
+    w0, row, hs, ds = scales.w0, scales.row, scales.hs, scales.ds
     # normalised coefficients: coefficient of s^k divided by w0^(4 − k)
     powers = np.stack([w0**4, w0**3, w0**2, w0], axis=1)
     p0n = p0[:, :, :4] / powers[:, None, :]
     Nn = Ncoef / powers[:, None, None, :]
-    # row scales from the warm start's factors (and the polynomial itself)
-    ev_all = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K_warm[:, None, None, :])
+    an, wn = alpha / w0[:, None], np.where(np.isfinite(omega), omega / w0[:, None], 1.0)
+    parts = [
+        p0n,
+        Nn.reshape(N, M, 16),  # column-major (coefficient, gain) = [gain, coef] C order
+        row,
+        an[..., None],
+        zeta[..., None],
+        wn[..., None],
+        hs,
+        ds,
+    ]
+    polys = np.concatenate(parts, axis=2)
+    if polys.shape[2] != _P_POLY:
+        raise RuntimeError(f"internal error: {polys.shape[2]} parameters for {_P_POLY}")
+    return _NlpData(speeds=v, polys=polys, scales=scales, alpha=alpha, zeta=zeta, omega=omega)
+
+
+def _scales(
+    mats: FloatArray,
+    pl: _Plants,
+    K: FloatArray,
+    p0: FloatArray,
+    zeta: FloatArray,
+    omega: FloatArray,
+) -> _Scales:
+    """The normalisation at the gains ``K``: ``w0`` the geometric mean of the nominal
+    poles' magnitudes, the row scales the sizes of the terms of each row at ``K``
+    (the factors of its poles, and the polynomial itself)."""
+    ev = np.linalg.eigvals(mats[:, 0] - pl.b[:, :, None] * K[:, None, :])
+    mag = np.abs(ev)
+    mag = np.maximum(mag, 1e-3 * mag.max(axis=1, keepdims=True))
+    w0 = np.exp(np.mean(np.log(np.maximum(mag, 1e-300)), axis=1))  # geometric mean
+    powers = np.stack([w0**4, w0**3, w0**2, w0], axis=1)
+    p0n = p0[:, :, :4] / powers[:, None, :]
+    ev_all = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :])
     F = _quadratic_factors(np.asarray(ev_all, dtype=complex))
     b1, c1, b2, c2 = (
         F[..., 0] / w0[:, None],
@@ -1141,7 +1446,7 @@ def _nlp_data(
         axis=-1,
     )
     row = np.maximum(np.maximum(terms, np.abs(p0n)), 1e-12)
-    an, wn = alpha / w0[:, None], np.where(np.isfinite(omega), omega / w0[:, None], 1.0)
+    wn = np.where(np.isfinite(omega), omega / w0[:, None], 1.0)
     hs = np.stack([b1**2 + 4 * zeta**2 * np.abs(c1), b2**2 + 4 * zeta**2 * np.abs(c2)], -1)
     hs = np.maximum(hs, 1e-12)
     ds = np.stack(
@@ -1155,229 +1460,249 @@ def _nlp_data(
         ],
         -1,
     )
-    wts = options.weights
-    sw = _speed_weights(v)
-    wvec = np.array([wts.torque, wts.acceleration, wts.effort])
-    H = np.einsum("t,tkij->kij", wvec, feel.H) * sw[:, None, None]
-    g = np.einsum("t,tki->ki", wvec, feel.g) * sw[:, None]
-    c = np.einsum("t,tk->k", wvec, feel.c) * sw
-    rho = options.penalty * sw * w0  # per normalised shift (t / w0)
-    parts: list[FloatArray] = [
-        H.transpose(0, 2, 1).reshape(N, 16),
-        g,
-        c[:, None],
-        rho[:, None],
-        np.concatenate([feel.tg0[:, None], feel.tgK], axis=1),
-    ]
-    for j in range(M):
-        parts += [
-            p0n[:, j],
-            Nn[:, j].reshape(N, 16),  # column-major (coefficient, gain) = [gain, coef] C order
-            row[:, j],
-            an[:, j : j + 1],
-            zeta[:, j : j + 1],
-            wn[:, j : j + 1],
-            hs[:, j],
-            ds[:, j],
-        ]
-    P = np.concatenate(parts, axis=1)
-    if P.shape[1] != layout.n_p:
-        raise RuntimeError(f"internal error: {P.shape[1]} parameters for {layout.n_p}")
-    span = float(v[-1] - v[0])
-    smooth = wts.smoothness * span / np.diff(v) if N > 1 else np.zeros(0)
-    lbx = np.r_[np.full(_NK, -np.inf), 0.0, np.full(4 * M, _EPS)]
-    ubx = np.full(layout.n_z, np.inf)
-    tol = options.gradient_tolerance
-    n_sec = layout.n_in - 1
-    lbg = np.r_[np.zeros(layout.n_eq), -tol, np.full(n_sec, _EPS)]
-    ubg = np.r_[np.zeros(layout.n_eq), tol, np.full(n_sec, np.inf)]
-    return _NlpData(
-        layout=layout,
-        speeds=v,
-        P=P,
-        w0=w0,
-        alpha=alpha,
-        zeta=zeta,
-        omega=omega,
-        smooth=smooth,
-        lbx=lbx,
-        ubx=ubx,
-        lbg=lbg,
-        ubg=ubg,
+    return _Scales(w0=w0, row=row, hs=hs, ds=ds)
+
+
+def _take_scales(s: _Scales, idx: NDArray[np.intp]) -> _Scales:
+    return _Scales(w0=s.w0[idx], row=s.row[idx], hs=s.hs[idx], ds=s.ds[idx])
+
+
+def _join_scales(a: _Scales, b: _Scales) -> _Scales:
+    return _Scales(
+        w0=np.r_[a.w0, b.w0],
+        row=np.concatenate([a.row, b.row]),
+        hs=np.concatenate([a.hs, b.hs]),
+        ds=np.concatenate([a.ds, b.ds]),
     )
 
 
-def _proximal(P: FloatArray, K_prev: FloatArray, weight: float) -> FloatArray:
-    """One speed's parameters with ``weight |Kt − Kt_prev|²`` added to its quadratic."""
-    out = P.copy()
-    out[:16] += (weight * np.eye(4)).ravel()
-    out[16:20] -= weight * K_prev
-    out[20] += weight * float(K_prev @ K_prev)
-    return out
-
-
 # ----------------------------------------------------------------------- solves
+# A speed's variables and multipliers in the "full layout" of all its polynomials:
+# z = [Kt (4), t, q (4 per polynomial)], its rows = every polynomial's (see
+# _poly_functions), in order.
+
+
 @dataclass
-class _Solution:
-    Z: FloatArray  # (N, n_z)
+class _Sweep:
+    """The continuation sweep's solution on its path (full layout), the multipliers of
+    its torque-gradient rows, IPOPT's iterations and failures."""
+
+    Z: FloatArray
+    LG: FloatArray
+    LX: FloatArray
+    lam_grad: FloatArray
     iterations: int
     failures: int
-    status: str
-    success: bool
-    lam_g: FloatArray
-    lam_x: FloatArray
+
+
+def _grid_quadratics(
+    feel: _Feel, weights: FeelOptimalWeights, sw: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Every speed's weighted feel terms ``Kt' H Kt + 2 g' Kt`` (the constant left out)
+    with the speed weights ``sw``: ``H`` ``(N, 4, 4)``, ``g`` ``(N, 4)``."""
+    wvec = np.array([weights.torque, weights.acceleration, weights.effort])
+    H = np.einsum("t,tkij->kij", wvec, feel.H) * sw[:, None, None]
+    g = np.einsum("t,tki->ki", wvec, feel.g) * sw[:, None]
+    return H, g
+
+
+def _one_speed(M: int, disk: bool) -> _Structure:
+    """The NLP of one speed with ``M`` polynomials (one knot, one torque-gradient row)."""
+    return _Structure(
+        n_knots=1,
+        left=(0,),
+        right=(0,),
+        a=(1.0,),
+        b=(0.0,),
+        poly_speed=(0,) * M,
+        grid_left=(0,),
+        grid_right=(0,),
+        disk=disk,
+    )
 
 
 def _sweep(
     d: _NlpData,
     Z0: FloatArray,
-    options: FeelOptimalOptions,
+    feel: _Feel,
     mats: FloatArray,
     pl: _Plants,
-    feel: _Feel,
-) -> _Solution:
-    """Continuation in speed: one small NLP per speed, each from the previous one."""
-    N = Z0.shape[0]
-    one = ((d.layout.n_poly,), d.layout.disk)
-    cold = _Buffered(_solver(*one, False, options.tolerance, options.max_iterations))
-    warm = _Buffered(_solver(*one, True, options.tolerance, options.max_iterations))
-    ng, nz = d.layout.n_g, d.layout.n_z
-    Z = np.empty((N, nz))
-    LG = np.empty((N, ng))
-    LX = np.empty((N, nz))
+    options: FeelOptimalOptions,
+) -> _Sweep:
+    """Continuation in speed: one small NLP per speed of the path, each started
+    (primal-dual) from the previous one with the gains extrapolated linearly, its
+    objective the speed's feel terms (weighted as in the speed average) and the
+    smoothness towards the previous speed's gains."""
+    N, M = Z0.shape[0], d.n_polys
+    st = _one_speed(M, _poly_rows_disk(d))
+    r = _poly_rows(st.disk)
+    v = d.speeds
+    w = options.weights
+    sw = _speed_weights(v)
+    H_all, g_all = _grid_quadratics(feel, w, sw)
+    smooth = w.smoothness * float(v[-1] - v[0]) / np.diff(v) if N > 1 else np.zeros(0)
+    tol = max(options.tolerance, SWEEP_TOLERANCE)
+    Z = np.empty_like(Z0)
+    LG = np.zeros((N, r * M))
+    LX = np.zeros_like(Z0)
+    lam_grad = np.zeros(N)
     iters = failures = 0
-    status, success = "", True
-    common = {"lbx": d.lbx, "ubx": d.ubx, "lbg": d.lbg, "ubg": d.ubg}
     for k in range(N):
+        H, g = H_all[k].copy(), g_all[k].copy()
         if k == 0:
-            out, st = cold(x0=Z0[0], p=d.P[0], lam_x0=np.zeros(nz), lam_g0=np.zeros(ng), **common)
+            x0, lam_g0 = Z0[0], None
         else:
             Kp = Z[k - 1, :_NK]
+            H += smooth[k - 1] * np.eye(_NK)
+            g -= smooth[k - 1] * Kp
             # predictor: the gains extrapolated linearly from the last two speeds
             Kx = Kp
             if k >= 2:
-                h = (d.speeds[k] - d.speeds[k - 1]) / (d.speeds[k - 1] - d.speeds[k - 2])
+                h = (v[k] - v[k - 1]) / (v[k - 1] - v[k - 2])
                 Kx = Kp + h * (Kp - Z[k - 2, :_NK])
+            K = (Kx * feel.gain_scale)[None]
+            ev = np.linalg.eigvals(mats[k] - pl.b[k][None, :, None] * K[:, None, :])
             x0 = _variables_from_poles(
-                np.linalg.eigvals(
-                    mats[k] - pl.b[k][None, :, None] * (Kx * feel.gain_scale)[None, None, :]
-                )[None],
-                (Kx * feel.gain_scale)[None],
-                _row(d, k),
-                feel,
+                np.asarray(ev, dtype=complex)[None], K, d.take(np.array([k])), feel
             )[0]
-            out, st = warm(
-                x0=x0,
-                p=_proximal(d.P[k], Kp, float(d.smooth[k - 1])),
-                lam_x0=LX[k - 1],
-                lam_g0=LG[k - 1],
-                **common,
-            )
-        Z[k] = out["x"]
-        LG[k] = out["lam_g"]
-        LX[k] = out["lam_x"]
-        iters += int(st["iter_count"])
-        status, ok = str(st["return_status"]), bool(st["success"])
-        failures += 0 if ok else 1
-        success &= ok
-    return _Solution(
-        Z=Z, iterations=iters, failures=failures, status=status, success=success, lam_g=LG, lam_x=LX
-    )
+            lam_g0 = np.r_[LG[k - 1], lam_grad[k - 1]]
+        out = _solve(
+            st,
+            options,
+            H=H,
+            g=g,
+            G=feel.tgK[k][None, :],
+            g0=feel.tg0[k : k + 1],
+            rho=options.penalty * sw[k] * d.w0[k : k + 1],
+            polys=d.polys[k],
+            x0=x0,
+            lam_x0=np.zeros(Z0.shape[1]) if k == 0 else LX[k - 1],
+            lam_g0=lam_g0,
+            tolerance=tol,
+        )
+        Z[k], LX[k] = out.x, out.lam_x
+        LG[k], lam_grad[k] = out.lam_g[:-1], out.lam_g[-1]
+        iters += out.iterations
+        failures += 0 if out.success else 1
+    return _Sweep(Z=Z, LG=LG, LX=LX, lam_grad=lam_grad, iterations=iters, failures=failures)
 
 
-def _row(d: _NlpData, k: int) -> _NlpData:
-    """The data of speed ``k`` alone (for the per-speed initial point)."""
-    return _NlpData(
-        layout=d.layout,
-        speeds=d.speeds[k : k + 1],
-        P=d.P[k : k + 1],
-        w0=d.w0[k : k + 1],
-        alpha=d.alpha[k : k + 1],
-        zeta=d.zeta[k : k + 1],
-        omega=d.omega[k : k + 1],
-        smooth=np.zeros(0),
-        lbx=d.lbx,
-        ubx=d.ubx,
-        lbg=d.lbg,
-        ubg=d.ubg,
-    )
+def _poly_rows_disk(d: _NlpData) -> bool:
+    """Whether the polynomials have a frequency limit (the same for all)."""
+    return bool(np.isfinite(d.omega).any())
 
 
-def _subset(layout: _Layout, sel: list[int]) -> tuple[list[int], list[int], list[int]]:
-    """Indices of the variables, parameters and constraints of the polynomials ``sel``
-    (in order, the nominal ``0`` first) within one speed's full ``layout``."""
-    M = layout.n_poly
-    per = (layout.n_in - 1) // M  # inequalities per polynomial
-    z = list(range(_NK + 1)) + [_NK + 1 + 4 * j + i for j in sel for i in range(4)]
-    p = list(range(_N_SCALED + 5)) + [
-        _N_SCALED + 5 + _P_POLY * j + i for j in sel for i in range(_P_POLY)
-    ]
-    g = [4 * j + i for j in sel for i in range(4)] + [4 * M]
-    g += [4 * M + 1 + per * j + i for j in sel for i in range(per)]
-    return z, p, g
+def _full_indices(sel: list[int], disk: bool) -> tuple[list[int], list[int]]:
+    """Where the shift and the factor coefficients of the polynomials ``sel``, and their
+    rows, sit in a speed's full layout."""
+    r = _poly_rows(disk)
+    z = [_NK] + [_NK + 1 + 4 * j + i for j in sel for i in range(4)]
+    g = [r * j + i for j in sel for i in range(r)]
+    return z, g
+
+
+@dataclass
+class _Constrained:
+    """The constrained speeds of the joint NLP (grid indices, increasing), their
+    polynomials, data, variables and multipliers in the full layout."""
+
+    index: list[int]
+    sel: list[list[int]]
+    data: _NlpData
+    Z: FloatArray  # (n, 5 + 4 M)
+    LG: FloatArray  # (n, r M)
+    LX: FloatArray  # (n, 5 + 4 M)
+
+    def add(self, index: int, sel: list[int], data: _NlpData, z: FloatArray) -> None:
+        """Insert a constrained speed (``data`` of that speed alone)."""
+        at = int(np.searchsorted(self.index, index))
+        self.index.insert(at, index)
+        self.sel.insert(at, sel)
+        n = len(self.index)
+        order = np.r_[np.arange(at), n - 1, np.arange(at, n - 1)].astype(np.intp)
+        self.data = self.data.join(data).take(order)
+        self.Z = np.insert(self.Z, at, z, axis=0)
+        self.LG = np.insert(self.LG, at, 0.0, axis=0)
+        self.LX = np.insert(self.LX, at, 0.0, axis=0)
+
+
+@dataclass
+class _JointResult:
+    Kt_knots: FloatArray  # (n_knots, 4) Bryson-scaled
+    lam_grad: FloatArray  # (N,) multipliers of the torque-gradient rows
+    iterations: int
+    status: str
+    success: bool
 
 
 def _joint(
-    d: _NlpData,
-    Z0: FloatArray,
+    c: _Constrained,
+    it: _Interpolation,
+    obj: _KnotObjective,
+    Kt_knots: FloatArray,
+    lam_grad: FloatArray | None,
     options: FeelOptimalOptions,
-    lam: tuple[FloatArray, FloatArray] | None,
-    sel: list[list[int]] | None = None,
-) -> _Solution:
-    """The NLP over all speeds with the polynomials ``sel[k]`` at speed ``k`` (all by
-    default), from ``Z0`` (with multipliers when given).
+) -> _JointResult:
+    """Solve the joint NLP over the knots' gains with the constrained speeds ``c``.
 
-    Returns the full per-speed variables: the polynomials left out keep their values
-    from ``Z0`` (and zero multipliers).
+    Starts at ``Kt_knots`` and ``c``'s variables; primal-dual (IPOPT's warm start)
+    when ``lam_grad`` is given, with ``c``'s multipliers. Writes the solution's
+    variables and multipliers back into ``c`` (a constrained speed's gains
+    interpolated from the knots').
     """
-    N = Z0.shape[0]
-    M = d.layout.n_poly
-    sel = [list(range(M))] * N if sel is None else sel
-    counts = tuple(len(s_) for s_ in sel)
-    S = _Buffered(
-        _solver(counts, d.layout.disk, lam is not None, options.tolerance, options.max_iterations)
+    disk = _poly_rows_disk(c.data)
+    st = _Structure(
+        n_knots=Kt_knots.shape[0],
+        left=tuple(int(it.left[k]) for k in c.index),
+        right=tuple(int(it.right[k]) for k in c.index),
+        a=tuple(float(it.a[k]) for k in c.index),
+        b=tuple(float(it.b[k]) for k in c.index),
+        poly_speed=tuple(s for s, sel in enumerate(c.sel) for _ in sel),
+        grid_left=tuple(int(x) for x in it.left),
+        grid_right=tuple(int(x) for x in it.right),
+        disk=disk,
     )
-    idx = [_subset(d.layout, s_) for s_ in sel]
-    order = [k for _, ks in _groups(counts) for k in ks]
-    LG = np.zeros((N, d.layout.n_g)) if lam is None else lam[0]
-    LX = np.zeros((N, d.layout.n_z)) if lam is None else lam[1]
-
-    def gather(rows: FloatArray, which: int) -> FloatArray:
-        return np.concatenate([rows[k][idx[k][which]] for k in order])
-
-    def gather_one(row: FloatArray, which: int) -> FloatArray:
-        return np.concatenate([row[idx[k][which]] for k in order])
-
-    out, st = S(
-        x0=gather(Z0, 0),
-        p=np.r_[gather(d.P, 1), d.smooth],
-        lbx=gather_one(d.lbx, 0),
-        ubx=gather_one(d.ubx, 0),
-        lbg=gather_one(d.lbg, 2),
-        ubg=gather_one(d.ubg, 2),
-        lam_x0=gather(LX, 0),
-        lam_g0=gather(LG, 2),
+    idx = [_full_indices(sel, disk) for sel in c.sel]
+    ns = len(c.index)
+    t0 = np.array([c.Z[s, _NK] for s in range(ns)])
+    lt0 = np.array([c.LX[s, _NK] for s in range(ns)])
+    q0 = np.concatenate([c.Z[s, zi[1:]] for s, (zi, _) in enumerate(idx)])
+    lq0 = np.concatenate([c.LX[s, zi[1:]] for s, (zi, _) in enumerate(idx)])
+    lg0 = np.concatenate([c.LG[s, gi] for s, (_, gi) in enumerate(idx)])
+    polys = np.concatenate([c.data.polys[s, sel] for s, sel in enumerate(c.sel)])
+    nK = Kt_knots.size
+    out = _solve(
+        st,
+        options,
+        H=obj.H,
+        g=obj.g,
+        G=obj.G,
+        g0=obj.g0,
+        rho=options.penalty * c.data.w0 / Kt_knots.shape[0],  # per normalised shift
+        polys=polys,
+        x0=np.r_[Kt_knots.ravel(), t0, q0],
+        lam_x0=np.r_[np.zeros(nK), lt0, lq0],
+        lam_g0=None if lam_grad is None else np.r_[lg0, lam_grad],
     )
-    Z = Z0.copy()
-    lam_x = np.zeros((N, d.layout.n_z))
-    lam_g = np.zeros((N, d.layout.n_g))
-    ox = og = 0
-    for k in order:
-        zi, _, gi = idx[k]
-        Z[k, zi] = out["x"][ox : ox + len(zi)]
-        lam_x[k, zi] = out["lam_x"][ox : ox + len(zi)]
-        lam_g[k, gi] = out["lam_g"][og : og + len(gi)]
-        ox += len(zi)
+    K_new = out.x[:nK].reshape(Kt_knots.shape)
+    K_grid = it.gains(K_new)
+    oq, og = nK + ns, 0
+    for s, (zi, gi) in enumerate(idx):
+        c.Z[s, :_NK] = K_grid[c.index[s]]
+        c.Z[s, _NK] = out.x[nK + s]
+        c.LX[s, _NK] = out.lam_x[nK + s]
+        nq = len(zi) - 1
+        c.Z[s, zi[1:]] = out.x[oq : oq + nq]
+        c.LX[s, zi[1:]] = out.lam_x[oq : oq + nq]
+        c.LG[s, gi] = out.lam_g[og : og + len(gi)]
+        oq += nq
         og += len(gi)
-    ok = bool(st["success"])
-    return _Solution(
-        Z=Z,
-        iterations=int(st["iter_count"]),
-        failures=0 if ok else 1,
-        status=str(st["return_status"]),
-        success=ok,
-        lam_g=lam_g,
-        lam_x=lam_x,
+    return _JointResult(
+        Kt_knots=K_new,
+        lam_grad=out.lam_g[og:],
+        iterations=out.iterations,
+        status=out.status,
+        success=out.success,
     )
 
 
@@ -1389,72 +1714,19 @@ def _box_margins(
     ev = np.asarray(
         np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
     )
-    margin = np.empty(d.alpha.shape)
-    for j in range(d.alpha.shape[1]):
-        a, z, w = d.alpha[0, j], d.zeta[0, j], d.omega[0, j]
-        region = PoleRegion(decay=a, damping_ratio=z, frequency=w)
+    return _margins(ev, d.alpha[0], d.zeta[0], d.omega[0]), ev
+
+
+def _margins(
+    ev: ComplexArray, alpha: FloatArray, zeta: FloatArray, omega: FloatArray
+) -> FloatArray:
+    """Signed distance [1/s] of the poles ``ev`` ``(N, M, 4)`` to the region of each
+    polynomial (decay ``alpha[j]``, damping ratio ``zeta[j]``, frequency ``omega[j]``)."""
+    margin = np.empty(ev.shape[:2])
+    for j in range(ev.shape[1]):
+        region = PoleRegion(decay=alpha[j], damping_ratio=zeta[j], frequency=omega[j])
         margin[:, j] = region.distances(ev[:, j]).min(axis=1)
-    return margin, ev
-
-
-def _joint_active(
-    d: _NlpData,
-    Z0: FloatArray,
-    options: FeelOptimalOptions,
-    lam: tuple[FloatArray, FloatArray] | None,
-    mats: FloatArray,
-    pl: _Plants,
-    feel: _Feel,
-) -> _Solution:
-    """The NLP over all speeds with an active set of box points per speed.
-
-    Each speed starts with the nominal polynomial and the box points closer than
-    :func:`_active_margin` to their region at ``Z0``; after each solve the box points
-    that came within a quarter of it are added and the NLP is solved again from the
-    last solution, until none is added (at most :data:`ACTIVE_ROUNDS` rounds; then every
-    point of the speeds still adding one). The left-out points are far inside their
-    region, so the result is the NLP's with every point, at a fraction of the cost:
-    the joint KKT system factorises in blocks of about a third of the size.
-    """
-    N, M = Z0.shape[0], d.layout.n_poly
-    tau = _active_margin(d)
-    margin, _ = _box_margins(mats, pl, Z0[:, :_NK] * feel.gain_scale, d)
-    sel = [[0] + [j for j in range(1, M) if margin[k, j] < tau] for k in range(N)]
-    for k in range(N):
-        if len(sel[k]) == 1 and M > 1:
-            sel[k].append(1 + int(np.argmin(margin[k, 1:])))
-    iterations, Z, lam_now = 0, Z0, lam
-    sol: _Solution | None = None
-    for rounds in range(ACTIVE_ROUNDS + 1):
-        sol = _joint(d, Z, options, lam_now, sel)
-        iterations += sol.iterations
-        K = sol.Z[:, :_NK] * feel.gain_scale
-        margin, ev = _box_margins(mats, pl, K, d)
-        grown = []
-        for k in range(N):
-            new = [j for j in range(M) if j not in sel[k] and margin[k, j] < 0.25 * tau]
-            if new:
-                sel[k] = list(range(M)) if rounds >= ACTIVE_ROUNDS - 1 else sorted(sel[k] + new)
-                grown.append(k)
-        if not grown or rounds == ACTIVE_ROUNDS:
-            break
-        # restart the grown speeds from the poles at the current gains (consistent
-        # factors and shift for every polynomial), the others where they are
-        fresh = _variables_from_poles(ev, K, d, feel)
-        Z = sol.Z.copy()
-        Z[grown] = fresh[grown]
-        lam_now = (sol.lam_g, sol.lam_x)
-    if sol is None:  # pragma: no cover - the loop runs at least once
-        raise RuntimeError("internal error: no joint solve")
-    return _Solution(
-        Z=sol.Z,
-        iterations=iterations,
-        failures=sol.failures,
-        status=sol.status,
-        success=sol.success,
-        lam_g=sol.lam_g,
-        lam_x=sol.lam_x,
-    )
+    return margin
 
 
 def _active_margin(d: _NlpData) -> float:
@@ -1525,18 +1797,26 @@ def _verify(
     ``mats[:, 1:]`` and on a 5 × 5 grid of the box against ``robust``, and the torque
     gradient by the study's steady-state formula against the tolerance.
     """
-    ev = np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :])
+    ev = np.asarray(
+        np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
+    )
     nominal = sorted_poles(ev[:, 0])
     nominal_margin = region.distances(nominal).min(axis=1)
     robust_margin = robust.distances(ev[:, 1:]).min(axis=(1, 2))
+    designed = {tuple(p): j for j, p in enumerate(_box_points(options).tolist())}
     grid = np.linspace(-1.0, 1.0, _DENSE_GRID)
-    dense = _box_matrices(pl, np.array([(a, b) for a in grid for b in grid]), options.stiffness_box)
-    ev_d = np.linalg.eigvals(dense - pl.b[:, None, :, None] * K[:, None, None, :])
-    dense_margin = robust.distances(ev_d).min(axis=(1, 2))
+    dense = [(float(a), float(b)) for a in grid for b in grid]
+    missing = [p for p in dense if p not in designed]
+    parts = [ev[:, [designed[p] for p in dense if p in designed]]]
+    if missing:
+        extra = _box_matrices(pl, np.array(missing), options.stiffness_box)
+        parts.append(np.linalg.eigvals(extra - pl.b[:, None, :, None] * K[:, None, None, :]))
+    dense_margin = robust.distances(np.concatenate(parts, axis=1)).min(axis=(1, 2))
     A_cl = pl.A - pl.b[:, :, None] * K[:, None, :]
     gradient = _static_gradient(A_cl, pl.e, pl.c_a)
     error = gradient / (pl.sign * feel.ref_gradient) - 1.0
-    ok = (nominal_margin >= 0) & (robust_margin >= 0) & np.all(nominal.real < 0, axis=1)
+    finite = np.all(np.isfinite(ev), axis=(1, 2))
+    ok = finite & (nominal_margin >= 0) & (robust_margin >= 0) & np.all(nominal.real < 0, axis=1)
     ok &= np.all(ev[:, 1:].real < 0, axis=(1, 2))
     ok &= np.abs(error) <= options.gradient_tolerance * (1 + _GRADIENT_SLACK) + _GRADIENT_SLACK
     return _Verification(
@@ -1549,38 +1829,141 @@ def _verify(
     )
 
 
-# ----------------------------------------------------------------------- grids
+# ----------------------------------------------------------------------- grids and knots
 def _continuation_path(v: FloatArray) -> FloatArray:
-    """Speeds of the continuation sweep before the joint NLP: evenly spaced from
-    :data:`CONTINUATION_START` (or the lowest grid speed, if lower) to the highest grid
-    speed, with steps of at most :data:`CONTINUATION_STEP`."""
+    """Speeds of the continuation sweep: geometric from :data:`CONTINUATION_START` (or
+    the lowest grid speed, if lower) to the highest grid speed, each at most
+    :data:`CONTINUATION_RATIO` times the previous one (the same path for every grid
+    with the same ends, so that every grid follows the same branch of solutions)."""
     start, stop = min(float(v[0]), CONTINUATION_START), float(v[-1])
-    n = max(math.ceil((stop - start) / CONTINUATION_STEP - 1e-9), 0) + 1
-    return np.linspace(start, stop, n) if n > 1 else np.array([stop])
+    n = max(math.ceil(math.log(stop / start) / math.log(CONTINUATION_RATIO) - 1e-9), 0) + 1
+    return np.geomspace(start, stop, n) if n > 1 else np.array([stop])
 
 
-def _continuation_grid(v: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
-    """The sweep's speeds without the joint NLP, and the indices of the grid in them.
-
-    The grid (sorted, distinct), preceded by :data:`CONTINUATION_START` when it starts
-    above it, with equally spaced speeds inserted into every gap wider than
-    :data:`CONTINUATION_STEP`.
-    """
-    nodes = np.unique(np.r_[min(float(v[0]), CONTINUATION_START), v])
-    parts = [nodes[:1]]
-    for a, b in itertools.pairwise(nodes):
-        n = math.ceil((b - a) / CONTINUATION_STEP - 1e-9)
-        parts.append(np.linspace(a, b, max(n, 1) + 1)[1:])
-    path = np.concatenate(parts)
-    path[np.searchsorted(path, v)] = v  # the grid speeds exactly
-    return path, np.searchsorted(path, v)
+def _interpolate(v: FloatArray, path: FloatArray, K: FloatArray) -> FloatArray:
+    """Gains ``(len(path), 4)`` given on ``path`` at the speeds ``v``, with ``v K``
+    linear in ``v`` between the path's speeds (as the exported tables), constant
+    ``v K`` beyond its ends."""
+    if path.size == 1:
+        return np.repeat(K, v.size, axis=0)
+    W = path[:, None] * K
+    out = np.stack([np.interp(v, path, W[:, i]) for i in range(K.shape[1])], axis=1)
+    result: FloatArray = out / v[:, None]
+    return result
 
 
-def _interpolate(v: FloatArray, path: FloatArray, rows: FloatArray) -> FloatArray:
+def _interpolate_rows(v: FloatArray, path: FloatArray, rows: FloatArray) -> FloatArray:
     """Rows ``(len(path), m)`` given on ``path``, linearly interpolated to ``v``."""
     if path.size == 1:
         return np.repeat(rows, v.size, axis=0)
     return np.stack([np.interp(v, path, rows[:, i]) for i in range(rows.shape[1])], axis=1)
+
+
+def _knots(v: FloatArray, spacing: float) -> NDArray[np.intp]:
+    """Grid indices of the knots of the schedule: the lowest speed, then from each knot
+    the highest grid speed at most ``1 + spacing`` times it (at least the next grid
+    speed), and the highest speed."""
+    idx = [0]
+    while idx[-1] < v.size - 1:
+        i = idx[-1]
+        j = int(np.searchsorted(v, v[i] * (1.0 + spacing) * (1.0 + 1e-12), side="right")) - 1
+        idx.append(min(max(j, i + 1), v.size - 1))
+    return np.array(idx, dtype=np.intp)
+
+
+@dataclass(frozen=True)
+class _Interpolation:
+    """Every grid speed's gains from the knots': ``K_k = a_k K[left_k] + b_k K[right_k]``,
+    which makes ``v K`` linear in ``v`` between neighbouring knots (``left = right``,
+    ``a = 1``, ``b = 0`` at a knot)."""
+
+    knots: NDArray[np.intp]
+    left: NDArray[np.intp]
+    right: NDArray[np.intp]
+    a: FloatArray
+    b: FloatArray
+
+    @property
+    def n_knots(self) -> int:
+        return int(self.knots.size)
+
+    def gains(self, K_knots: FloatArray) -> FloatArray:
+        """``(N, 4)`` gains of the grid from ``(n_knots, 4)`` knot gains."""
+        out: FloatArray = (
+            self.a[:, None] * K_knots[self.left] + self.b[:, None] * K_knots[self.right]
+        )
+        return out
+
+    def rows(self) -> tuple[NDArray[np.intp], FloatArray]:
+        """``(N, 2)`` knot numbers and weights of every grid speed."""
+        return np.stack([self.left, self.right], 1), np.stack([self.a, self.b], 1)
+
+
+def _interpolation(v: FloatArray, knots: NDArray[np.intp]) -> _Interpolation:
+    N, nk = v.size, knots.size
+    if nk == 1:
+        zero = np.zeros(N, dtype=np.intp)
+        return _Interpolation(knots=knots, left=zero, right=zero, a=np.ones(N), b=np.zeros(N))
+    k = np.arange(N)
+    seg = np.clip(np.searchsorted(knots, k, side="right") - 1, 0, nk - 2)
+    vk = v[knots]
+    lam = (v - vk[seg]) / (vk[seg + 1] - vk[seg])
+    a = (1.0 - lam) * vk[seg] / v
+    b = lam * vk[seg + 1] / v
+    left, right = seg.copy(), seg + 1
+    at = np.isin(k, knots)  # a knot's gains are its own, exactly
+    number = np.searchsorted(knots, k)
+    left[at] = right[at] = number[at]
+    a[at], b[at] = 1.0, 0.0
+    return _Interpolation(knots=knots, left=left, right=right, a=a, b=b)
+
+
+@dataclass(frozen=True)
+class _KnotObjective:
+    """The objective over the grid as a quadratic in the knots' Bryson-scaled gains
+    ``x`` (knot after knot): ``x' H x + 2 g' x + c``, and the torque-gradient rows of
+    every grid speed, ``g0 + G x`` (relative error)."""
+
+    H: FloatArray  # (4 nk, 4 nk) symmetric
+    g: FloatArray  # (4 nk,)
+    G: FloatArray  # (N, 4 nk)
+    g0: FloatArray  # (N,)
+
+
+def _knot_objective(
+    feel: _Feel, v: FloatArray, it: _Interpolation, w: FeelOptimalWeights
+) -> _KnotObjective:
+    """The speed-averaged feel terms and the smoothness over the grid (the gains of
+    every grid speed interpolated from the knots'), in the knots' gains."""
+    N, nk = v.size, it.n_knots
+    Hk, gk = _grid_quadratics(feel, w, _speed_weights(v))
+    idx, wt = it.rows()
+    H = np.zeros((nk, nk, _NK, _NK))
+    for p in range(2):
+        for q in range(2):
+            np.add.at(H, (idx[:, p], idx[:, q]), (wt[:, p] * wt[:, q])[:, None, None] * Hk)
+    if N > 1 and w.smoothness > 0:
+        # first differences of the grid gains: four knot terms per gap
+        ws = w.smoothness * float(v[-1] - v[0]) / np.diff(v)
+        di = np.concatenate([idx[1:], idx[:-1]], axis=1)  # (N-1, 4)
+        dw = np.concatenate([wt[1:], -wt[:-1]], axis=1)
+        S = np.zeros((nk, nk))
+        for p in range(4):
+            for q in range(4):
+                np.add.at(S, (di[:, p], di[:, q]), ws * dw[:, p] * dw[:, q])
+        H += S[:, :, None, None] * np.eye(_NK)
+    g = np.zeros((nk, _NK))
+    for p in range(2):
+        np.add.at(g, idx[:, p], wt[:, p, None] * gk)
+    G = np.zeros((N, nk, _NK))
+    for p in range(2):
+        np.add.at(G, (np.arange(N), idx[:, p]), wt[:, p, None] * feel.tgK)
+    return _KnotObjective(
+        H=H.transpose(0, 2, 1, 3).reshape(_NK * nk, _NK * nk),
+        g=g.ravel(),
+        G=G.reshape(N, _NK * nk),
+        g0=feel.tg0.copy(),
+    )
 
 
 def _take_plants(pl: _Plants, idx: NDArray[np.intp]) -> _Plants:
@@ -1612,34 +1995,184 @@ def _take_feel(feel: _Feel, idx: NDArray[np.intp]) -> _Feel:
     )
 
 
-def _grid_data(
-    d: _NlpData,
-    idx: NDArray[np.intp],
-    scale: FloatArray,
+# ----------------------------------------------------------------------- the schedule
+def _start_active(margin: FloatArray, tau: float) -> list[list[int]]:
+    """The polynomials of each constrained speed at the start: the nominal loop and
+    the box points within ``tau`` of their design region (at least the closest)."""
+    M = margin.shape[1]
+    sel = []
+    for row in margin:
+        s = [0] + [j for j in range(1, M) if row[j] < tau]
+        if len(s) == 1 and M > 1:
+            s.append(1 + int(np.argmin(row[1:])))
+        sel.append(s)
+    return sel
+
+
+@dataclass(frozen=True)
+class _Start:
+    """Where the joint NLP starts: the knots' gains ``K`` ``(n_knots, 4)`` and, after
+    the continuation sweep, the knots' variables, multipliers (full layout) and scales
+    and the torque-gradient rows' multipliers ``(N,)``."""
+
+    K: FloatArray
+    Z: FloatArray | None = None
+    LG: FloatArray | None = None
+    LX: FloatArray | None = None
+    scales: _Scales | None = None
+    lam_grad: FloatArray | None = None
+
+
+def _knot_shares(it: _Interpolation, v: FloatArray) -> FloatArray:
+    """Each knot's share of the speed average (the weights of the grid speeds whose
+    gains it makes), ``(n_knots,)``; they sum to 1."""
+    idx, wt = it.rows()
+    sw = _speed_weights(v)
+    out = np.zeros(it.n_knots)
+    for p in range(2):
+        np.add.at(out, idx[:, p], wt[:, p] * sw)
+    return out
+
+
+def _start_from_sweep(
+    sw: _Sweep,
+    d_p: _NlpData,
+    path: FloatArray,
     v: FloatArray,
-    options: FeelOptimalOptions,
-) -> _NlpData:
-    """The path's NLP data at the grid speeds ``idx``: the speed-averaged terms (the
-    quadratic and the shift penalty) rescaled by the grid's speed weights, the
-    smoothness weights of the grid."""
-    P = d.P[idx].copy()
-    P[:, :_N_SCALED] *= scale[:, None]
-    smooth = (
-        options.weights.smoothness * float(v[-1] - v[0]) / np.diff(v) if v.size > 1 else np.zeros(0)
+    it: _Interpolation,
+    gain_scale: FloatArray,
+) -> _Start:
+    """The joint NLP's primal-dual start from the sweep on ``path``: ``v K`` and the
+    normalisation interpolated to the knots, the multipliers interpolated and rescaled
+    from each path speed's objective weight to each knot's share (and to each grid
+    speed's weight for the torque-gradient rows)."""
+    vk = v[it.knots]
+    sw_path = _speed_weights(path)
+    scale = _knot_shares(it, v) / np.interp(vk, path, sw_path)
+    lam_grad = np.interp(v, path, sw.lam_grad / sw_path) * _speed_weights(v)
+    return _Start(
+        K=_interpolate(vk, path, sw.Z[:, :_NK] * gain_scale),
+        scales=d_p.scales.at(vk, path),
+        LG=_interpolate_rows(vk, path, sw.LG) * scale[:, None],
+        LX=_interpolate_rows(vk, path, sw.LX) * scale[:, None],
+        lam_grad=lam_grad,
     )
-    return _NlpData(
-        layout=d.layout,
-        speeds=v,
-        P=P,
-        w0=d.w0[idx],
-        alpha=d.alpha[idx],
-        zeta=d.zeta[idx],
-        omega=d.omega[idx],
-        smooth=smooth,
-        lbx=d.lbx,
-        ubx=d.ubx,
-        lbg=d.lbg,
-        ubg=d.ubg,
+
+
+@dataclass
+class _Schedule:
+    K: FloatArray  # (N, 4) gains of the grid
+    K_knots: FloatArray  # (n_knots, 4)
+    constrained: BoolArray  # (N,)
+    shift: FloatArray  # (N,) [1/s]
+    iterations: int
+    rounds: int
+    polynomials: int
+    status: str
+    success: bool
+
+
+def _schedule(
+    v: FloatArray,
+    it: _Interpolation,
+    obj: _KnotObjective,
+    start: _Start,
+    pl: _Plants,
+    feel: _Feel,
+    mats: FloatArray,
+    regions: tuple[PoleRegion, PoleRegion, PoleRegion, PoleRegion],
+    options: FeelOptimalOptions,
+) -> _Schedule:
+    """The joint NLP from ``start`` with its active sets.
+
+    The knots are constrained speeds from the start, each with the nominal loop and
+    the box points near their design regions. After each solve the eigenvalues at
+    every grid speed decide: a left-out box point of a constrained speed that comes
+    within a quarter of :func:`_active_margin` of its design region is added; between
+    two neighbouring constrained speeds that meet their regions (no shift), the grid
+    speed that fails the verification worst becomes a constrained speed. The NLP is then
+    solved again from where it stopped (primal-dual), at most :data:`ACTIVE_ROUNDS`
+    more times.
+    """
+    design, robust_design, region, robust = regions
+    M = mats.shape[1]
+    kn = it.knots
+    sub_pl, sub_feel = _take_plants(pl, kn), _take_feel(feel, kn)
+    K_start = start.K
+    d = _nlp_data(mats[kn], sub_pl, sub_feel, v[kn], K_start, design, robust_design, start.scales)
+    Z = _initial_point(mats[kn], sub_pl, K_start, d, sub_feel) if start.Z is None else start.Z
+    r = _poly_rows(math.isfinite(design.frequency))
+    tau = _active_margin(d)
+    margin, _ = _box_margins(mats[kn], sub_pl, K_start, d)
+    c = _Constrained(
+        index=[int(k) for k in kn],
+        sel=_start_active(margin, tau),
+        data=d,
+        Z=Z.copy(),
+        LG=np.zeros((kn.size, r * M)) if start.LG is None else start.LG.copy(),
+        LX=np.zeros((kn.size, _NK + 1 + 4 * M)) if start.LX is None else start.LX.copy(),
+    )
+    a_d, z_d, w_d = (x[0] for x in _regions_per_poly(design, robust_design, M, 1))
+    a_v, z_v, w_v = (x[0] for x in _regions_per_poly(region, robust, M, 1))
+    Kt = K_start / feel.gain_scale
+    lam_grad = start.lam_grad
+    iterations, rounds = 0, 0
+    while True:
+        rounds += 1
+        res = _joint(c, it, obj, Kt, lam_grad, options)
+        iterations += res.iterations
+        Kt, lam_grad = res.Kt_knots, res.lam_grad
+        K = it.gains(Kt) * feel.gain_scale
+        ev = np.asarray(
+            np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
+        )
+        if rounds > ACTIVE_ROUNDS:
+            break
+        dm = _margins(ev, a_d, z_d, w_d)
+        grown = False
+        for s, k in enumerate(c.index):
+            new = [j for j in range(M) if j not in c.sel[s] and dm[k, j] < 0.25 * tau]
+            if new:
+                # the new polynomials' factors of their poles at the current gains and
+                # shift (clipped to their bounds if outside); the rest stays
+                t = float(c.Z[s, _NK]) * float(c.data.w0[s])
+                one = c.data.take(np.array([s]))
+                z = _factor_variables(ev[k][None] - t, one)[0]
+                for j in new:
+                    c.Z[s, _NK + 1 + 4 * j : _NK + 5 + 4 * j] = z[j]
+                c.sel[s] = sorted(c.sel[s] + new)
+                grown = True
+        vm = _margins(ev, a_v, z_v, w_v).min(axis=1)
+        vm = np.where(np.all(np.isfinite(ev), axis=(1, 2)), vm, -np.inf)
+        feasible_end = c.Z[:, _NK] <= _SHIFT_ZERO
+        for i in range(len(c.index) - 1):
+            lo, hi = c.index[i], c.index[i + 1]
+            if hi - lo < 2 or not (feasible_end[i] and feasible_end[i + 1]):
+                continue
+            k = lo + 1 + int(np.argmin(vm[lo + 1 : hi]))
+            if vm[k] >= 0:
+                continue
+            kk = np.array([k])
+            one_pl, one_feel = _take_plants(pl, kk), _take_feel(feel, kk)
+            one = _nlp_data(mats[kk], one_pl, one_feel, v[kk], K[kk], design, robust_design)
+            sel = [0] + [j for j in range(1, M) if dm[k, j] < tau]
+            c.add(k, sel, one, _initial_point(mats[kk], one_pl, K[kk], one, one_feel)[0])
+            grown = True
+        if not grown:
+            break
+    shifts = c.Z[:, _NK] * c.data.w0
+    constrained = np.zeros(v.size, dtype=bool)
+    constrained[c.index] = True
+    return _Schedule(
+        K=K,
+        K_knots=Kt * feel.gain_scale,
+        constrained=constrained,
+        shift=np.interp(v, v[c.index], np.maximum(shifts, 0.0)),
+        iterations=iterations,
+        rounds=rounds,
+        polynomials=sum(len(s) for s in c.sel),
+        status=res.status,
+        success=res.success,
     )
 
 
@@ -1663,15 +2196,16 @@ def feel_optimal_design(
         Speed grid [m/s], ``(N,)``, each > 0 (solved in increasing order; a repeated
         speed gets the same gains).
     region
-        Pole region of the nominal loop (designed with ``options.region_margin`` to
-        spare); the box loops get ``options.robust_fraction`` of it.
+        Pole region of the nominal loop; the box loops get ``options.robust_fraction``
+        of it. Both are designed with ``options.region_margin`` to spare.
     options
         :class:`FeelOptimalOptions`; the documented defaults when omitted.
     warm_start
         Gains ``(N, 4)`` to start from (e.g. the ``K`` of an earlier result on the
-        same grid): the continuation sweep is skipped and the NLP over all speeds
-        starts there. By default the sweep starts from the ``feel-emulation`` law
-        (its optimal damping for the tightened region) at the lowest speed.
+        same grid): the continuation sweep is skipped and the joint NLP starts from
+        their values at the knots. By default the sweep starts from the
+        ``feel-emulation`` law (its optimal damping for the tightened region) at the
+        lowest speed of its path.
     convention
         Rear-steering sign convention of the plant.
 
@@ -1705,85 +2239,57 @@ def feel_optimal_design(
         else _validate.instance("options", options, FeelOptimalOptions)
     )
     conv = check_convention(convention)
-    design_region, robust_region = opts.regions(region)
+    design_region, robust_design, robust_region = opts.regions(region)
     given = None
     if warm_start is not None:
         given = _validate.finite_array("warm_start", warm_start, shape=(v_in.size, _NK))[first]
-    joint = opts.joint or given is not None
-
-    def problem(grid: FloatArray, K0: FloatArray | None) -> tuple[Any, ...]:
-        """Plant data, feel terms, box matrices and NLP data on ``grid``; the NLP is
-        normalised at ``K0`` (the feel-emulation law when None)."""
-        pl = _plants(P, grid, conv)
-        feel = _feel_terms(P, pl, opts)
-        mats = _box_matrices(pl, _box_points(opts), opts.stiffness_box)
-        if K0 is None:
-            K0 = damping_schedule(P, grid, design_region, law="front-axle", convention=conv).K
-        K0 = np.array(K0)
-        d = _nlp_data(mats, pl, feel, grid, K0, design_region, robust_region, opts)
-        return pl, feel, mats, K0, d
-
+    points = _box_points(opts)
+    pl = _plants(P, v, conv)
+    feel = _feel_terms(P, pl, opts)
+    mats = _box_matrices(pl, points, opts.stiffness_box)
+    knots = _knots(v, opts.knot_spacing)
+    it = _interpolation(v, knots)
+    obj = _knot_objective(feel, v, it, opts.weights)
+    t1 = time.perf_counter()
     sweep_iters = sweep_fail = 0
-    lam: tuple[FloatArray, FloatArray] | None = None
-    final: _Solution | None = None
-    if given is not None:  # straight to the joint NLP
-        pl, feel, mats, K0, d = problem(v, given)
-        Z0 = _initial_point(mats, pl, K0, d, feel)
-        t1 = t2 = time.perf_counter()
-    elif joint:
-        # the sweep on a uniform path from CONTINUATION_START (every grid follows the
-        # same branch), interpolated to the grid as the joint NLP's primal-dual start
+    if given is None:
         path = _continuation_path(v)
-        pl_p, feel_p, mats_p, K0_p, d_p = problem(path, None)
-        pl, feel, mats, _, d = problem(v, None)
-        t1 = time.perf_counter()
-        sw = _sweep(
-            d_p, _initial_point(mats_p, pl_p, K0_p, d_p, feel_p), opts, mats_p, pl_p, feel_p
-        )
+        pl_p = _plants(P, path, conv)
+        feel_p = _feel_terms(P, pl_p, opts)
+        mats_p = _box_matrices(pl_p, points, opts.stiffness_box)
+        K0 = np.array(damping_schedule(P, path, design_region, law="front-axle", convention=conv).K)
+        d_p = _nlp_data(mats_p, pl_p, feel_p, path, K0, design_region, robust_design)
+        Z0 = _initial_point(mats_p, pl_p, K0, d_p, feel_p)
+        sw = _sweep(d_p, Z0, feel_p, mats_p, pl_p, opts)
         sweep_iters, sweep_fail = sw.iterations, sw.failures
-        K_p = sw.Z[:, :_NK] * feel_p.gain_scale
-        Z0 = _initial_point(mats, pl, _interpolate(v, path, K_p), d, feel)
-        # the multipliers carry the speed weight of their speed's objective
-        scale = _speed_weights(v) / np.interp(v, path, _speed_weights(path))
-        lam = (
-            _interpolate(v, path, sw.lam_g) * scale[:, None],
-            _interpolate(v, path, sw.lam_x) * scale[:, None],
-        )
-        t2 = time.perf_counter()
+        start = _start_from_sweep(sw, d_p, path, v, it, feel_p.gain_scale)
     else:
-        # the sweep alone, on the grid with the path's speeds inserted into wide gaps
-        path, at = _continuation_grid(v)
-        pl, feel, mats, K0, d = problem(path, None)
-        t1 = time.perf_counter()
-        sw = _sweep(d, _initial_point(mats, pl, K0, d, feel), opts, mats, pl, feel)
-        sweep_iters, sweep_fail = sw.iterations, sw.failures
-        final = _Solution(
-            Z=sw.Z[at], iterations=sw.iterations, failures=sw.failures, status=sw.status,
-            success=sw.success, lam_g=sw.lam_g[at], lam_x=sw.lam_x[at],
-        )  # fmt: skip
-        scale = _speed_weights(v) / _speed_weights(path)[at]
-        d = _grid_data(d, at, scale, v, opts)
-        pl, feel, mats = _take_plants(pl, at), _take_feel(feel, at), mats[at]
-        t2 = time.perf_counter()
-    iters = 0
-    if joint:
-        final = _joint_active(d, Z0, opts, lam, mats, pl, feel)
-        iters = final.iterations
-    if final is None:  # pragma: no cover - one of the branches above sets it
-        raise RuntimeError("internal error: no solution")
+        start = _Start(K=given[knots])
+    t2 = time.perf_counter()
+    sched = _schedule(
+        v,
+        it,
+        obj,
+        start,
+        pl,
+        feel,
+        mats,
+        (design_region, robust_design, region, robust_region),
+        opts,
+    )
     t3 = time.perf_counter()
-    Z = final.Z
-    K = Z[:, :_NK] * feel.gain_scale
-    shift = Z[:, _NK] * d.w0
-    ver = _verify(pl, feel, mats, K, region, robust_region, opts)
+    ver = _verify(pl, feel, mats, sched.K, region, robust_region, opts)
     t4 = time.perf_counter()
     stats = FeelOptimalStats(
         sweep_iterations=sweep_iters,
         sweep_failures=sweep_fail,
-        joint=joint,
-        iterations=iters,
-        return_status=final.status,
-        success=final.success,
+        iterations=sched.iterations,
+        rounds=sched.rounds,
+        knots=int(knots.size),
+        constrained_speeds=int(sched.constrained.sum()),
+        polynomials=sched.polynomials,
+        return_status=sched.status,
+        success=sched.success,
         setup_time=t1 - t0,
         sweep_time=t2 - t1,
         joint_time=t3 - t2,
@@ -1793,9 +2299,12 @@ def feel_optimal_design(
         params=P,
         speeds=v_in,
         states=pl.states,
-        K=K[inv],
+        K=sched.K[inv],
+        knots=v[knots],
+        constrained=sched.constrained[inv],
         region=region,
         design_region=design_region,
+        robust_design_region=robust_design,
         robust_region=robust_region,
         options=opts,
         convention=conv,
@@ -1805,9 +2314,9 @@ def feel_optimal_design(
         nominal_margin=ver.nominal_margin[inv],
         robust_margin=ver.robust_margin[inv],
         dense_margin=ver.dense_margin[inv],
-        shift=np.maximum(shift, 0.0)[inv],
+        shift=sched.shift[inv],
         region_feasible=ver.feasible[inv],
-        objective=_objective_terms(K, feel, v, opts.weights),
+        objective=_objective_terms(sched.K, feel, v, opts.weights),
         stats=stats,
         warm_start="feel-emulation" if given is None else "given",
     )

@@ -24,8 +24,12 @@ solves: ``1e-8`` relative, as in ``test_feel_emulation``.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
+from typing import Any
 
+import casadi as ca
 import control
 import numpy as np
 import pytest
@@ -322,8 +326,11 @@ def test_result_reports_the_verification(study: SweepResult) -> None:
     for k, v in enumerate(res.speeds):
         g = study_torque_gradient(plant(REF, float(v)), res.K[k])
         assert res.torque_gradient[k] == pytest.approx(g, rel=STEADY_RTOL)
-    assert res.stats.success and res.stats.joint and res.stats.iterations > 0
+    assert res.stats.success and res.stats.iterations > 0 and res.stats.rounds >= 1
     assert res.stats.sweep_iterations > 0 and res.stats.sweep_failures == 0
+    # the knots are grid speeds, and every knot is a constrained speed
+    assert set(res.knots.tolist()) <= set(res.speeds.tolist())
+    assert all(res.constrained[res.speeds.tolist().index(k)] for k in res.knots.tolist())
     assert set(res.objective) == {"torque", "acceleration", "effort", "smoothness", "total"}
     assert res.objective["total"] == pytest.approx(
         sum(v for k, v in res.objective.items() if k != "total"), rel=1e-14
@@ -333,24 +340,90 @@ def test_result_reports_the_verification(study: SweepResult) -> None:
 
 
 # ----------------------------------------------------------------- honesty
+def independent_check(
+    p: Parameters, v: FloatArray, K: FloatArray, region: PoleRegion, robust: PoleRegion
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per speed: the nominal loop's margin to ``region``, the box loops' (corners and
+    edge midpoints of C_F, C_R +-20 %) to ``robust`` [1/s], both by eigenvalues of
+    freshly linearised plants, and the study's torque gradient against the closed form
+    of the front-steered column (relative error)."""
+    lin = linearize_sweep("sbw", v, p)
+    b = lin.B[:, :, lin.inputs.index("u")]
+    nominal = region.distances(np.linalg.eigvals(lin.A - b[:, :, None] * K[:, None, :])).min(1)
+    robust_margin = np.full(v.size, np.inf)
+    for sF, sR in [(1, -1), (-1, -1), (-1, 1), (1, 1), (0, -1), (-1, 0), (1, 0), (0, 1)]:
+        q = p.replace(C_F=p.C_F * (1 + 0.2 * sF), C_R=p.C_R * (1 + 0.2 * sR))
+        A = linearize_sweep("sbw", v, q).A
+        d = robust.distances(np.linalg.eigvals(A - b[:, :, None] * K[:, None, :])).min(1)
+        robust_margin = np.minimum(robust_margin, d)
+    error = (
+        np.array([study_torque_gradient(plant(p, float(x)), K[k]) for k, x in enumerate(v)])
+        / front_torque_gradient(p)
+        - 1.0
+    )
+    return nominal, robust_margin, error
+
+
+HARD = PoleRegion(decay=3.0, damping_ratio=0.5)  # out of reach over the box for many machines
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    p=physical_parameters(), v0=st.floats(1.0, 6.0), region=st.sampled_from([DEFAULT_REGION, HARD])
+)
+def test_random_machines_are_verified_or_reported(
+    p: Parameters, v0: float, region: PoleRegion
+) -> None:
+    v = np.array([v0, v0 + 0.5, v0 + 1.0])
+    try:
+        res = feel_optimal_design(p, v, region=region)
+    except ParameterError as exc:  # a machine whose angle-imposed response is singular
+        assume("singular" not in str(exc))
+        raise
+    nominal, robust, error = independent_check(p, v, res.K, region, res.robust_region)
+    tol = res.options.gradient_tolerance
+    # the flags are the independent check's (away from the boundary, where the rounding
+    # of two eigenvalue computations could disagree): never a false success
+    clear_in = (nominal > 1e-7) & (robust > 1e-7) & (np.abs(error) < tol * (1 - 1e-5))
+    clear_out = (nominal < -1e-7) | (robust < -1e-7) | (np.abs(error) > tol * (1 + 1e-4))
+    assert not np.any(res.region_feasible & clear_out), (
+        res.region_feasible,
+        nominal,
+        robust,
+        error,
+    )
+    assert np.all(res.region_feasible[clear_in])
+    # the reported margins are the independent ones (two eigenvalue computations of the
+    # same matrices: eps times the poles' size, here well below 1e-8 of it)
+    scale = 1.0 + np.abs(nominal)
+    assert_allclose(res.nominal_margin, nominal, rtol=0, atol=1e-8 * scale.max())
+    # where the solver needed a shift (the constraints out of reach), the returned gains
+    # are its best-margin point: every nominal pole of the constrained speeds is in the
+    # design region shifted right by the reported shift. The shift minimisation drives a
+    # cluster of poles onto the shifted boundary, and a cluster of m roots moves by about
+    # the m-th root of the residual IPOPT leaves in the polynomial's coefficients (1e-8
+    # scaled): 1e-2 of the poles' size covers a quadruple root (observed: 1.5e-5 for
+    # two close pairs), well below the shifts reported here (> 0.1 1/s)
+    lin = linearize_sweep("sbw", v, p)
+    b = lin.B[:, :, lin.inputs.index("u")]
+    ev = np.linalg.eigvals(lin.A - b[:, :, None] * res.K[:, None, :])
+    for k in np.flatnonzero(res.constrained & (res.shift > 1e-6)):
+        mu = ev[k] - res.shift[k]
+        d = res.design_region.distances(mu)
+        assert d.min() >= -1e-2 * max(1.0, float(np.abs(ev[k]).max())), (k, d, res.shift[k])
+        assert not res.region_feasible[k] or nominal[k] >= 0
+
+
 def test_verification_catches_a_corrupted_solution(monkeypatch: pytest.MonkeyPatch) -> None:
-    real_joint = fo._joint
+    real = fo._schedule
 
-    def corrupted(*args: object, **kwargs: object) -> fo._Solution:
-        sol = real_joint(*args, **kwargs)  # type: ignore[arg-type]
-        Z = sol.Z.copy()
-        Z[1, 3] = -Z[1, 3] - 1.0  # the hand-wheel angle gain of the second speed
-        return fo._Solution(
-            Z=Z,
-            iterations=sol.iterations,
-            failures=sol.failures,
-            status=sol.status,
-            success=sol.success,
-            lam_g=sol.lam_g,
-            lam_x=sol.lam_x,
-        )
+    def corrupted(*args: object, **kwargs: object) -> fo._Schedule:
+        sched = real(*args, **kwargs)  # type: ignore[arg-type]
+        K = sched.K.copy()
+        K[1, 3] = -K[1, 3] - 1.0  # the hand-wheel angle gain of the second speed
+        return dataclasses.replace(sched, K=K)
 
-    monkeypatch.setattr(fo, "_joint", corrupted)
+    monkeypatch.setattr(fo, "_schedule", corrupted)
     res = feel_optimal_design(REF, [10.0, 10.5, 11.0])
     assert res.stats.success  # the solver's word ...
     assert res.region_feasible.tolist() == [True, False, True]  # ... is not taken
@@ -404,27 +477,147 @@ def test_speeds_in_any_order() -> None:
     assert np.array_equal(mixed.K, sorted_.K[[1, 0, 1]])
 
 
-def test_continuation_paths() -> None:
-    # before the joint NLP: evenly spaced from 1 m/s, whatever the grid's own speeds
-    path = fo._continuation_path(np.array([10.0, 25.0]))
-    assert path[0] == fo.CONTINUATION_START and path[-1] == 25.0
-    steps = np.diff(path)
-    assert np.all(steps <= fo.CONTINUATION_STEP + 1e-12)
-    assert_allclose(steps, steps[0], rtol=1e-12)  # evenly spaced
-    assert np.array_equal(fo._continuation_path(np.array([0.5, 3.0]))[[0, -1]], [0.5, 3.0])
-    # without it: the grid itself, with speeds inserted into the wide gaps
-    grid, at = fo._continuation_grid(np.array([10.0, 25.0]))
-    assert grid[0] == fo.CONTINUATION_START and grid[at].tolist() == [10.0, 25.0]
-    assert np.all(np.diff(grid) <= fo.CONTINUATION_STEP + 1e-12)
-    dense, at2 = fo._continuation_grid(DEFAULT_SPEEDS)
-    assert np.array_equal(dense, DEFAULT_SPEEDS)
-    assert np.array_equal(at2, np.arange(DEFAULT_SPEEDS.size))
+def test_continuation_path() -> None:
+    # geometric from 1 m/s (the same branch for every grid) to the highest speed
+    for v in (np.array([10.0, 25.0]), DEFAULT_SPEEDS, np.array([3.0])):
+        path = fo._continuation_path(v)
+        assert path[0] == fo.CONTINUATION_START and path[-1] == pytest.approx(v[-1], rel=1e-15)
+        ratio = path[1:] / path[:-1]
+        assert np.all(ratio <= fo.CONTINUATION_RATIO * (1 + 1e-12))
+        assert_allclose(ratio, ratio[0], rtol=1e-12)  # evenly spaced in log
+    assert fo._continuation_path(np.array([0.5, 3.0]))[0] == 0.5  # a lower grid start
+    assert fo._continuation_path(np.array([1.0])).tolist() == [1.0]
 
 
-def test_sweep_alone_meets_the_constraints() -> None:
-    res = feel_optimal_design(REF, [10.0, 10.5, 11.0], options=FeelOptimalOptions(joint=False))
-    assert res.feasible and not res.stats.joint and res.stats.iterations == 0
-    assert res.stats.sweep_iterations > 0
+@settings(max_examples=60, deadline=None)
+@given(
+    start=st.floats(0.5, 5.0),
+    steps=st.lists(st.floats(0.01, 3.0), min_size=0, max_size=40),
+    spacing=st.floats(0.0, 1.0),
+    draws=st.lists(gain_draws, min_size=1, max_size=41),
+)
+def test_knots_make_v_times_gain_linear_between_them(
+    start: float, steps: list[float], spacing: float, draws: list[list[float]]
+) -> None:
+    v = np.unique(start + np.cumsum([0.0, *steps]))
+    kn = fo._knots(v, spacing)
+    # the ends are knots; consecutive knots at most 1 + spacing apart in ratio unless
+    # they are neighbouring grid speeds, and no grid speed could be skipped further
+    assert kn[0] == 0 and kn[-1] == v.size - 1 and np.all(np.diff(kn) >= 1)
+    for i, j in itertools.pairwise(kn):
+        assert j == i + 1 or v[j] <= v[i] * (1 + spacing) * (1 + 1e-9)
+        if j < v.size - 1:  # the next grid speed was too far
+            assert v[j + 1] > v[i] * (1 + spacing) * (1 - 1e-9) or j + 1 in kn
+    it = fo._interpolation(v, kn)
+    K_knots = np.array([draws[i % len(draws)] for i in range(kn.size)]) + 2.0
+    K = it.gains(K_knots)
+    assert_allclose(K[kn], K_knots, rtol=0, atol=0)  # a knot's gains are its own
+    # v K on the segment between knots i and i + 1 is the straight line through theirs
+    vk = v[kn]
+    for i in range(kn.size - 1):
+        inside = np.arange(kn[i], kn[i + 1] + 1)
+        lam = (v[inside] - vk[i]) / (vk[i + 1] - vk[i])
+        line = (1 - lam)[:, None] * vk[i] * K_knots[i] + lam[:, None] * vk[i + 1] * K_knots[i + 1]
+        # relative to the size of the terms (two products of O(40) numbers)
+        assert_allclose(v[inside, None] * K[inside], line, rtol=1e-12, atol=1e-12 * 100)
+
+
+def test_knot_objective_is_the_objective_over_the_grid() -> None:
+    v = np.arange(2.0, 9.0 + 1e-9, 0.25)
+    opts = FeelOptimalOptions(knot_spacing=0.15)
+    pl = fo._plants(REF, v, "iso")
+    feel = fo._feel_terms(REF, pl, opts)
+    it = fo._interpolation(v, fo._knots(v, opts.knot_spacing))
+    obj = fo._knot_objective(feel, v, it, opts.weights)
+    rng = np.random.default_rng(7)
+    values = []
+    for _ in range(3):
+        x = rng.normal(size=(it.n_knots, 4))
+        K = it.gains(x) * feel.gain_scale
+        grid = fo._objective_terms(K, feel, v, opts.weights)["total"]  # over every speed
+        quad = float(x.ravel() @ obj.H @ x.ravel() + 2 * obj.g @ x.ravel())
+        values.append((grid, quad))
+        # the torque-gradient rows: the relative error of every grid speed, linear
+        rows = obj.g0 + obj.G @ x.ravel()
+        direct = feel.tg0 + np.einsum("ki,ki->k", feel.tgK, it.gains(x))
+        assert_allclose(rows, direct, rtol=1e-12, atol=1e-12 * np.abs(direct).max())
+    # the quadratic leaves out the constant: differences agree (sums of ~100 terms)
+    (g0, q0), *rest = values
+    for g, q in rest:
+        assert (g - g0) == pytest.approx(q - q0, rel=1e-10, abs=1e-10 * abs(g0))
+
+
+@pytest.mark.parametrize("disk", [False, True])
+def test_assembled_derivatives_are_casadi_s_own(disk: bool) -> None:
+    """The hand-assembled gradient, Jacobian and Hessian of the NLP against CasADi's
+    automatic differentiation of its objective and rows, on a structure with knots,
+    an interpolated constrained speed and several polynomials per speed."""
+    st_ = fo._Structure(
+        n_knots=3,
+        left=(0, 0, 1, 2),
+        right=(0, 1, 1, 2),
+        a=(1.0, 0.6, 1.0, 1.0),
+        b=(0.0, 0.3, 0.0, 0.0),
+        poly_speed=(0, 0, 1, 2, 2, 2, 3),
+        grid_left=(0, 0, 0, 1, 1, 2),
+        grid_right=(0, 1, 1, 1, 2, 2),
+        disk=disk,
+    )
+    e = fo._nlp_functions(st_)
+    x, p, lf, lg = e["x"], e["p"], e["lam_f"], e["lam_g"]
+    F = ca.Function(
+        "check",
+        [x, p, lf, lg],
+        [
+            e["grad_f"],
+            e["jac_g"],
+            e["hess"],
+            ca.gradient(e["f"], x),
+            ca.jacobian(e["g"], x),
+            ca.triu(ca.hessian(lf * e["f"] + ca.dot(lg, e["g"]), x)[0]),
+        ],
+    )
+    rng = np.random.default_rng(3)
+    args = [
+        rng.normal(size=x.numel()),
+        rng.normal(size=p.numel()),
+        0.7,
+        rng.normal(size=lg.numel()),
+    ]
+    res: Any = F(*args)  # the casadi stubs type a Function call as a dict
+    out = [np.array(ca.densify(o)) for o in res]
+    for ours, theirs in zip(out[:3], out[3:], strict=True):
+        # the same expressions up to the order of the operations
+        assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
+
+
+def test_solvers_are_built_once_per_structure() -> None:
+    v = [10.0, 10.5, 11.0]
+    feel_optimal_design(REF, v)
+    before = fo._solver.cache_info()
+    feel_optimal_design(REF, v)
+    after = fo._solver.cache_info()
+    assert after.misses == before.misses and after.hits > before.hits
+
+
+def test_wide_knots_add_the_failing_speeds_between_them() -> None:
+    # seven knots on 1-40 m/s: between them the interpolated gains leave the regions
+    # somewhere, and the active set makes those speeds constrained
+    v = DEFAULT_SPEEDS
+    res = feel_optimal_design(REF, v, options=FeelOptimalOptions(knot_spacing=1.0))
+    assert res.stats.knots == res.knots.size < 10
+    assert res.stats.rounds > 1 and res.constrained.sum() > res.knots.size
+    assert res.feasible
+    # every speed verified independently: the nominal loop in the region
+    b = linearize_sweep("sbw", v, REF).B[:, :, 0]
+    ev = np.linalg.eigvals(linearize_sweep("sbw", v, REF).A - b[:, :, None] * res.K[:, None, :])
+    assert DEFAULT_REGION.contains_each(ev).all()
+
+
+def test_every_speed_a_knot() -> None:
+    v = np.arange(5.0, 6.0 + 1e-9, 0.25)
+    res = feel_optimal_design(REF, v, options=FeelOptimalOptions(knot_spacing=0.0))
+    assert res.knots.tolist() == v.tolist() and res.constrained.all() and res.feasible
 
 
 @pytest.mark.parametrize(
@@ -438,7 +631,8 @@ def test_sweep_alone_meets_the_constraints() -> None:
         ({"box_samples": [(0.0, 2.0)]}, r"box_samples = .* allowed: up to 16 pairs"),
         ({"frequencies": [1.0, 0.5]}, r"frequencies = .* strictly increasing"),
         ({"frequencies": []}, r"frequencies = .* at least one frequency"),
-        ({"joint": 1}, r"joint = 1; allowed: True or False"),
+        ({"knot_spacing": -0.1}, r"knot_spacing = -0\.1 is not allowed"),
+        ({"knot_spacing": 1.5}, r"knot_spacing = 1\.5 is not allowed"),
         ({"penalty": 0.0}, r"penalty = 0\.0 is not allowed"),
         ({"max_iterations": 0}, r"max_iterations = 0 is not allowed"),
         ({"weights": {"torque": 1.0}}, r"weights = .* expected a rwsteer FeelOptimalWeights"),
