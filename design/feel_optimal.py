@@ -151,9 +151,10 @@ the lowest grid speed if that is lower."""
 CONTINUATION_RATIO: Final = 1.25
 """Largest ratio of neighbouring speeds of the continuation sweep (a geometric path)."""
 
-SWEEP_TOLERANCE: Final = 1e-8
-"""IPOPT's tolerance in the continuation sweep (a start for the joint NLP, which
-converges to ``FeelOptimalOptions.tolerance``)."""
+SWEEP_TOLERANCE: Final = 1e-4
+"""IPOPT's tolerance in the continuation sweep: it only starts the joint NLP, which
+converges to ``FeelOptimalOptions.tolerance`` (on the reference machine 161 instead of
+238 sweep iterations for 1e-8, the joint NLP's iterations unchanged)."""
 
 ACTIVE_ROUNDS: Final = 4
 """Re-solves of the joint NLP after its active sets grew (see ``_schedule``)."""
@@ -1711,10 +1712,16 @@ def _box_margins(
 ) -> tuple[FloatArray, ComplexArray]:
     """Signed distance [1/s] of every polynomial's poles to its own region, ``(N, M)``,
     and the poles ``(N, M, 4)``."""
-    ev = np.asarray(
+    ev = _poles(mats, pl, K)
+    return _margins(ev, d.alpha[0], d.zeta[0], d.omega[0]), ev
+
+
+def _poles(mats: FloatArray, pl: _Plants, K: FloatArray) -> ComplexArray:
+    """``(N, M, 4)`` eigenvalues of the loops ``mats − b K`` (gains ``K`` ``(N, 4)``)."""
+    ev: ComplexArray = np.asarray(
         np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
     )
-    return _margins(ev, d.alpha[0], d.zeta[0], d.omega[0]), ev
+    return ev
 
 
 def _margins(
@@ -1790,16 +1797,17 @@ def _verify(
     region: PoleRegion,
     robust: PoleRegion,
     options: FeelOptimalOptions,
+    ev: ComplexArray | None = None,
 ) -> _Verification:
     """Check gains ``K`` ``(N, 4)`` by eigenvalues, whatever the solver reported.
 
     The nominal loop against ``region`` itself, the loops at the designed box points
     ``mats[:, 1:]`` and on a 5 × 5 grid of the box against ``robust``, and the torque
-    gradient by the study's steady-state formula against the tolerance.
+    gradient by the study's steady-state formula against the tolerance. ``ev``: the
+    eigenvalues of ``mats − b K`` if the caller computed them from these gains.
     """
-    ev = np.asarray(
-        np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
-    )
+    if ev is None:
+        ev = _poles(mats, pl, K)
     nominal = sorted_poles(ev[:, 0])
     nominal_margin = region.distances(nominal).min(axis=1)
     robust_margin = robust.distances(ev[:, 1:]).min(axis=(1, 2))
@@ -2062,6 +2070,7 @@ def _start_from_sweep(
 @dataclass
 class _Schedule:
     K: FloatArray  # (N, 4) gains of the grid
+    ev: ComplexArray  # (N, M, 4) poles of the designed points at K
     K_knots: FloatArray  # (n_knots, 4)
     constrained: BoolArray  # (N,)
     shift: FloatArray  # (N,) [1/s]
@@ -2123,9 +2132,7 @@ def _schedule(
         iterations += res.iterations
         Kt, lam_grad = res.Kt_knots, res.lam_grad
         K = it.gains(Kt) * feel.gain_scale
-        ev = np.asarray(
-            np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
-        )
+        ev = _poles(mats, pl, K)
         if rounds > ACTIVE_ROUNDS:
             break
         dm = _margins(ev, a_d, z_d, w_d)
@@ -2165,6 +2172,7 @@ def _schedule(
     constrained[c.index] = True
     return _Schedule(
         K=K,
+        ev=ev,
         K_knots=Kt * feel.gain_scale,
         constrained=constrained,
         shift=np.interp(v, v[c.index], np.maximum(shifts, 0.0)),
@@ -2278,7 +2286,7 @@ def feel_optimal_design(
         opts,
     )
     t3 = time.perf_counter()
-    ver = _verify(pl, feel, mats, sched.K, region, robust_region, opts)
+    ver = _verify(pl, feel, mats, sched.K, region, robust_region, opts, sched.ev)
     t4 = time.perf_counter()
     stats = FeelOptimalStats(
         sweep_iterations=sweep_iters,

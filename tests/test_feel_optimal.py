@@ -415,16 +415,18 @@ def test_random_machines_are_verified_or_reported(
 
 
 def test_verification_catches_a_corrupted_solution(monkeypatch: pytest.MonkeyPatch) -> None:
-    real = fo._schedule
+    real = fo._joint
 
-    def corrupted(*args: object, **kwargs: object) -> fo._Schedule:
-        sched = real(*args, **kwargs)  # type: ignore[arg-type]
-        K = sched.K.copy()
-        K[1, 3] = -K[1, 3] - 1.0  # the hand-wheel angle gain of the second speed
-        return dataclasses.replace(sched, K=K)
+    def corrupted(*args: Any, **kwargs: Any) -> fo._JointResult:
+        res = real(*args, **kwargs)
+        Kt = res.Kt_knots.copy()
+        Kt[1, 3] = -Kt[1, 3] - 1.0  # the hand-wheel angle gain of the second knot
+        return dataclasses.replace(res, Kt_knots=Kt)
 
-    monkeypatch.setattr(fo, "_schedule", corrupted)
-    res = feel_optimal_design(REF, [10.0, 10.5, 11.0])
+    monkeypatch.setattr(fo, "_joint", corrupted)
+    res = feel_optimal_design(
+        REF, [10.0, 10.5, 11.0], options=FeelOptimalOptions(knot_spacing=0.0)
+    )  # every speed a knot
     assert res.stats.success  # the solver's word ...
     assert res.region_feasible.tolist() == [True, False, True]  # ... is not taken
     assert not res.feasible
