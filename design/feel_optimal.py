@@ -1817,8 +1817,7 @@ def _verify(
     missing = [p for p in dense if p not in designed]
     parts = [ev[:, [designed[p] for p in dense if p in designed]]]
     if missing:
-        extra = _box_matrices(pl, np.array(missing), options.stiffness_box)
-        parts.append(np.linalg.eigvals(extra - pl.b[:, None, :, None] * K[:, None, None, :]))
+        parts.append(_poles(_box_matrices(pl, np.array(missing), options.stiffness_box), pl, K))
     dense_margin = robust.distances(np.concatenate(parts, axis=1)).min(axis=(1, 2))
     A_cl = pl.A - pl.b[:, :, None] * K[:, None, :]
     gradient = _static_gradient(A_cl, pl.e, pl.c_a)
