@@ -80,6 +80,7 @@ one NLP per speed jumps between local optima from speed to speed.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -1160,6 +1161,23 @@ class _Buffered:
         return out, dict(self.buf.stats())
 
 
+_BUFFERS = threading.local()
+"""Per thread: the evaluation buffers of the cached solvers (a buffer holds the inputs
+and outputs of one solve, so threads do not share one)."""
+
+
+def _buffered(st: _Structure, warm: bool, tolerance: float, max_iterations: int) -> _Buffered:
+    """The cached solver of a structure with this thread's evaluation buffer."""
+    cache: dict[tuple[Any, ...], _Buffered] = getattr(_BUFFERS, "cache", None) or {}
+    _BUFFERS.cache = cache
+    key = (st, warm, tolerance, max_iterations)
+    if key not in cache:
+        if len(cache) >= 8:
+            cache.clear()
+        cache[key] = _Buffered(_solver(st, warm, tolerance, max_iterations))
+    return cache[key]
+
+
 @dataclass
 class _Outcome:
     """One solve: the variables and multipliers, IPOPT's iterations, status, success."""
@@ -1193,7 +1211,7 @@ def _solve(
     ``lam_g0`` is given."""
     warm = lam_g0 is not None
     tol = options.tolerance if tolerance is None else tolerance
-    S = _Buffered(_solver(st, warm, tol, options.max_iterations))
+    S = _buffered(st, warm, tol, options.max_iterations)
     _, hr, hc = st.hessian
     _, gr, gc = st.gradient
     nK, ns, P = _NK * st.n_knots, st.n_speeds, st.n_polys
@@ -1304,32 +1322,20 @@ def _shift_needed(
     ev: ComplexArray, alpha: FloatArray, zeta: FloatArray, inside_by: float = 1.0
 ) -> FloatArray:
     """Smallest shift ``t >= 0`` per speed with every ``λ − t`` in its decay and sector
-    region with both limits times ``inside_by``, by bisection (to about 1e-15 of the
-    poles' size); ``ev`` ``(N, M, 4)``, the limits ``(N, M)``. 0 where the poles are in
-    their regions already.
+    region with both limits times ``inside_by``; ``ev`` ``(N, M, 4)``, the limits
+    ``(N, M)``. 0 where the poles are in their regions already.
 
-    A frequency limit is left out: shifting the region to the right does not relax it.
+    In closed form: ``λ − t`` with ``λ = x + jy`` has decay ``t − x`` and damping ratio
+    ``(t − x) / |λ − t|``, so it needs ``t >= x + α`` and ``t >= x + ζ |y| / sqrt(1 − ζ²)``
+    (from ``(t − x)² (1 − ζ²) >= ζ² y²`` with ``t > x``). A frequency limit is left
+    out: shifting the region to the right does not relax it.
     """
-
-    def inside(t: FloatArray) -> BoolArray:
-        mu = ev - t[:, None, None]
-        a, z = alpha[..., None] * inside_by, zeta[..., None] * inside_by
-        ok = (mu.real <= -a) & (-mu.real >= z * np.abs(mu)) & (mu.real < 0)
-        out: BoolArray = np.all(ok, axis=(1, 2))
-        return out
-
-    N = ev.shape[0]
-    todo = ~inside(np.zeros(N))
-    if not todo.any():
-        return np.zeros(N)
-    lo = np.zeros(N)
-    hi = np.maximum(np.abs(ev).max(axis=(1, 2)), 1.0) * 4.0 + 4.0 * alpha.max(axis=1)
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        ok = inside(mid)
-        hi = np.where(todo & ok, mid, hi)
-        lo = np.where(todo & ~ok, mid, lo)
-    return np.where(todo, hi, 0.0)
+    a = alpha[..., None] * inside_by
+    z = np.minimum(zeta[..., None] * inside_by, 1.0 - 1e-12)
+    x, y = ev.real, np.abs(ev.imag)
+    need = np.maximum(x + a, x + z * y / np.sqrt(1.0 - z * z))
+    out: FloatArray = np.maximum(need.max(axis=(1, 2)), 0.0)
+    return out
 
 
 def _initial_point(

@@ -275,6 +275,28 @@ def test_quartic_factors_reproduce_the_polynomial(
         assert both == region.contains(np.array(lam))
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    re=st.lists(roots_re, min_size=4, max_size=4),
+    im=st.lists(roots_im, min_size=4, max_size=4),
+    alpha=st.floats(0.0, 3.0),
+    zeta=st.floats(0.0, 0.95),
+)
+def test_shift_needed_is_the_smallest_shift(
+    re: list[float], im: list[float], alpha: float, zeta: float
+) -> None:
+    ev = np.array([[[complex(a, b) for a, b in zip(re, im, strict=True)]]])
+    t = float(fo._shift_needed(ev, np.array([[alpha]]), np.array([[zeta]]))[0])
+    region = PoleRegion(decay=alpha, damping_ratio=zeta)
+    scale = 1.0 + float(np.abs(ev).max())
+    # shifted by t the poles are in the region (to rounding, relative to their size) ...
+    assert region.distances(ev[0, 0] - t).min() >= -1e-12 * scale
+    if t == 0.0:  # no shift: the poles are in the region as they are
+        assert region.distances(ev[0, 0]).min() >= -1e-12 * scale
+    elif t > 1e-9 * scale:  # ... and a slightly smaller shift leaves one out
+        assert region.distances(ev[0, 0] - (t - 1e-6 * scale)).min() < 0
+
+
 # ----------------------------------------------------------------- the reference machine
 @pytest.fixture(scope="module")
 def study() -> SweepResult:
@@ -597,9 +619,10 @@ def test_solvers_are_built_once_per_structure() -> None:
     v = [10.0, 10.5, 11.0]
     feel_optimal_design(REF, v)
     before = fo._solver.cache_info()
-    feel_optimal_design(REF, v)
+    again = feel_optimal_design(REF, v)
     after = fo._solver.cache_info()
-    assert after.misses == before.misses and after.hits > before.hits
+    # solved again (IPOPT iterated) without building a solver
+    assert after.misses == before.misses and again.stats.iterations > 0
 
 
 def test_wide_knots_add_the_failing_speeds_between_them() -> None:
