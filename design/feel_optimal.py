@@ -167,6 +167,9 @@ the bound)."""
 _P_POLY: Final = 35
 """Parameters of one plant polynomial (see :func:`_poly_functions`)."""
 
+_CHUNK: Final = 256
+"""Speeds per block of the batched solves and eigenvalues (bounds their temporaries)."""
+
 _GRADIENT_SLACK: Final = 1e-6
 """Relative slack on the torque-gradient tolerance in the verification (the solver
 meets the band to its constraint tolerance, about 1e-8)."""
@@ -598,16 +601,19 @@ def _angle_imposed(
     """
     N, n, _ = A.shape
     F = omega.size
-    M = np.zeros((N, F, n + 1, n + 1), dtype=complex)
-    M[:, :, :n, :n] = 1j * omega[None, :, None, None] * np.eye(n) - A[:, None]
-    M[:, :, :n, n] = -e[:, None, :]
-    M[:, :, n, :n] = c_theta[:, None, :]
-    rhs = np.zeros((N, F, n + 1, 1), dtype=complex)
-    rhs[:, :, n, 0] = 1.0
-    try:
-        sol: ComplexArray = np.asarray(np.linalg.solve(M, rhs)[..., 0], dtype=np.complex128)
-    except np.linalg.LinAlgError:
-        sol = np.full((N, F, n + 1), complex(np.nan, 0.0), dtype=np.complex128)
+    sol: ComplexArray = np.empty((N, F, n + 1), dtype=np.complex128)
+    for lo in range(0, N, _CHUNK):  # in blocks of speeds: bounded temporaries
+        hi = min(lo + _CHUNK, N)
+        M = np.zeros((hi - lo, F, n + 1, n + 1), dtype=complex)
+        M[:, :, :n, :n] = 1j * omega[None, :, None, None] * np.eye(n) - A[lo:hi, None]
+        M[:, :, :n, n] = -e[lo:hi, None, :]
+        M[:, :, n, :n] = c_theta[lo:hi, None, :]
+        rhs = np.zeros((hi - lo, F, n + 1, 1), dtype=complex)
+        rhs[:, :, n, 0] = 1.0
+        try:
+            sol[lo:hi] = np.linalg.solve(M, rhs)[..., 0]
+        except np.linalg.LinAlgError:
+            sol[lo:hi] = complex(np.nan, 0.0)
     if not np.all(np.isfinite(sol)):
         raise ParameterError(
             "the angle-imposed response is singular: the machine with the steering held "
@@ -741,6 +747,26 @@ class _Feel:
 
 
 def _feel_terms(params: Parameters, pl: _Plants, options: FeelOptimalOptions) -> _Feel:
+    """The feel terms of every speed (in blocks of speeds: bounded temporaries)."""
+    N = pl.b.shape[0]
+    if N <= _CHUNK:
+        return _feel_block(params, pl, options)
+    parts = [
+        _feel_block(params, _take_plants(pl, np.arange(lo, min(lo + _CHUNK, N))), options)
+        for lo in range(0, N, _CHUNK)
+    ]
+    return _Feel(
+        H=np.concatenate([f.H for f in parts], axis=1),
+        g=np.concatenate([f.g for f in parts], axis=1),
+        c=np.concatenate([f.c for f in parts], axis=1),
+        tg0=np.concatenate([f.tg0 for f in parts]),
+        tgK=np.concatenate([f.tgK for f in parts]),
+        ref_gradient=np.concatenate([f.ref_gradient for f in parts]),
+        gain_scale=parts[0].gain_scale,
+    )
+
+
+def _feel_block(params: Parameters, pl: _Plants, options: FeelOptimalOptions) -> _Feel:
     N, n = pl.b.shape
     omega = 2.0 * np.pi * np.array([0.0, *options.frequencies])
     c_theta = np.zeros((N, n))
@@ -1723,10 +1749,14 @@ def _box_margins(
 
 
 def _poles(mats: FloatArray, pl: _Plants, K: FloatArray) -> ComplexArray:
-    """``(N, M, 4)`` eigenvalues of the loops ``mats − b K`` (gains ``K`` ``(N, 4)``)."""
-    ev: ComplexArray = np.asarray(
-        np.linalg.eigvals(mats - pl.b[:, None, :, None] * K[:, None, None, :]), dtype=complex
-    )
+    """``(N, M, 4)`` eigenvalues of the loops ``mats − b K`` (gains ``K`` ``(N, 4)``), in
+    blocks of speeds."""
+    N = mats.shape[0]
+    ev: ComplexArray = np.empty(mats.shape[:3], dtype=np.complex128)
+    for lo in range(0, N, _CHUNK):
+        hi = min(lo + _CHUNK, N)
+        A_cl = mats[lo:hi] - pl.b[lo:hi, None, :, None] * K[lo:hi, None, None, :]
+        ev[lo:hi] = np.linalg.eigvals(A_cl)
     return ev
 
 
@@ -1821,10 +1851,17 @@ def _verify(
     grid = np.linspace(-1.0, 1.0, _DENSE_GRID)
     dense = [(float(a), float(b)) for a in grid for b in grid]
     missing = [p for p in dense if p not in designed]
-    parts = [ev[:, [designed[p] for p in dense if p in designed]]]
-    if missing:
-        parts.append(_poles(_box_matrices(pl, np.array(missing), options.stiffness_box), pl, K))
-    dense_margin = robust.distances(np.concatenate(parts, axis=1)).min(axis=(1, 2))
+    reuse = [designed[p] for p in dense if p in designed]
+    N = K.shape[0]
+    dense_margin = np.empty(N)
+    for lo in range(0, N, _CHUNK):  # in blocks of speeds: bounded temporaries
+        idx = np.arange(lo, min(lo + _CHUNK, N))
+        parts = [ev[idx][:, reuse]]
+        if missing:
+            sub = _take_plants(pl, idx)
+            extra = _box_matrices(sub, np.array(missing), options.stiffness_box)
+            parts.append(_poles(extra, sub, K[idx]))
+        dense_margin[idx] = robust.distances(np.concatenate(parts, axis=1)).min(axis=(1, 2))
     A_cl = pl.A - pl.b[:, :, None] * K[:, None, :]
     gradient = _static_gradient(A_cl, pl.e, pl.c_a)
     error = gradient / (pl.sign * feel.ref_gradient) - 1.0

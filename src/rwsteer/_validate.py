@@ -665,9 +665,11 @@ most demanding output): 219 MB at 391 speeds, 266 MB at 3 901, 311 MB at 7 801 a
 479 MB at 20 000; with PNG only 129, 169, 216 and 392 MB, and 616 MB at 39 001. With
 seven designs (``feel-emulation`` added) and the weave metrics: 261 MB at 1 201 and
 280 MB at 2 401 speeds (302 MB at 1 201 by the test's VmHWM with the sampled-data
-metrics). Each design adds about a sixth to the per-speed part. The model (320 MB +
-17 kB per speed, room for an eighth design) lies above each of them and gives 490 MB at
-the limit, within 5/8 of the budget. A study of 10 000 speeds takes a few minutes."""
+metrics). Each design adds about a sixth to the per-speed part. With eight designs
+(``feel-optimal`` added): 329 MB at 1 201 and 352 MB at 2 401 by the test's VmHWM
+(282 and 292 MB without it). The model (320 MB + 17 kB per speed) lies above each of
+them and gives 490 MB at the limit, within 5/8 of the budget. A study of 10 000 speeds
+takes a few minutes."""
 
 SPEED_GRID: Final = GridLimit(
     what="rwsteer design, linearize, certify and design()",
