@@ -7,74 +7,81 @@ while the closed loop stays in a pole region at the nominal cornering stiffnesse
 in a looser one for every stiffness of a box around them. The derivation and the
 tuning advice are in ``docs/designs.md`` ("Feel-optimal design"); in short:
 
-**Angle-imposed responses.** Both plant inputs, the voltage ``u`` (column ``b``) and
-the driver's torque ``τ_D`` (column ``e``), act only on the motor-shaft acceleration
-row, so ``b = κ e``. With the hand-wheel angle imposed (a steering robot,
-``θ = φ / i_H``) the states follow ``X(jω) θ``, the same for every gain (the
+**Angle-imposed responses.** Both plant inputs, the voltage ``u`` (column ``B_u``)
+and the driver's torque ``τ_D`` (column ``B_τ``), act only on the motor-shaft
+acceleration row, so ``B_u = k_τ B_τ``. With the hand-wheel angle imposed (a steering
+robot, ``θ = φ / i_H``) the states follow ``X_θ(jω) θ``, the same for every gain (the
 controller acts through the row whose balance gives the torque), and the torque the
-robot needs is ``T(jω) = T₀(jω) + κ K X(jω)``, *affine* in ``K``. The lateral
-acceleration ``G(jω) = C_a X(jω)`` does not depend on ``K`` at all, so the torque per
-lateral acceleration ``T / G`` is affine too, and the steady-state torque gradient
-``g T(0) / G(0)`` is affine in ``K``. The reference is the same angle-imposed test of
-the ``fws-column``; its free-control flutter (a pole of the free loop, above about
-24.6 m/s on the reference machine) is a zero of ``T_ref``, not a pole, so the
-reference is finite and well defined at every speed.
+robot needs is ``G_τ(jω; K) = G_τ(jω; 0) + k_τ K X_θ(jω)``, *affine* in ``K``. The
+lateral acceleration ``G_a(jω) = C_{a_y} X_θ(jω)`` does not depend on ``K`` at all, so
+the torque per lateral acceleration ``G_τ / G_a`` is affine too, and the steady-state
+torque gradient ``g G_τ(0) / G_a(0)`` is affine in ``K``. The reference is the same
+angle-imposed test of the ``fws-column``; its free-control flutter (a pole of the free
+loop, above about 24.6 m/s on the reference machine) is a zero of its ``G_τ``, not a
+pole, so the reference is finite and well defined at every speed.
 
 **Objective** (each term dimensionless, averaged over the speed range):
 
-* ``w_T``: ``Σ_ω |T − T_ref|² / Σ_ω |T_ref|²`` (angle → torque);
-* ``w_A``: the same for ``T / G`` against ``T_ref / G_ref`` (torque per lateral
-  acceleration, the inverse of the torque → lateral-acceleration response);
-* ``w_U``: ``Σ_ω |u / θ|² / (U_max² Σ_ω |T_ref|²)`` (voltage per N m of reference
-  torque, with ``u / θ = −K X`` linear in ``K``);
-* ``w_S``: ``(v_max − v_min) ∫ |dK̃/dv|² dv`` with ``K̃ = K x_max / U_max`` scaled by
-  Bryson's maxima (first differences over the grid).
+* ``w_T``: ``Σ_ω |G_τ − G_τ^ref|² / Σ_ω |G_τ^ref|²`` (angle → torque);
+* ``w_A``: the same for ``G_τ / G_a`` against ``G_τ^ref / G_a^ref`` (torque per
+  lateral acceleration, the inverse of the torque → lateral-acceleration response);
+* ``w_U``: ``Σ_ω |u / θ|² / (U_max² Σ_ω |G_τ^ref|²)`` (voltage per N m of reference
+  torque, with ``u / θ = −K X_θ`` linear in ``K``);
+* ``w_S``: ``(v_max − v_min) ∫ |dK_norm/dv|² dv`` with ``K_norm = K diag(x_max) /
+  U_max`` scaled by Bryson's maxima (first differences over the grid).
 
 The errors are normalised by the reference's mean square over the frequency grid
-rather than point by point: near the flutter onset ``T_ref`` passes close to zero at
+rather than point by point: near the flutter onset ``G_τ^ref`` passes close to zero at
 the flutter frequency, where a pointwise relative error would dominate everything.
 
-**Constraints** at every speed: the torque gradient within ``gradient_tolerance`` of
-the reference (linear); every pole of the nominal loop in the region tightened by
-``region_margin``; with ``K`` fixed, every pole of the loop at each corner of the
-box ``C_F (1 ± δ), C_R (1 ± δ)`` and at ``box_samples`` in the region scaled by
-``robust_fraction``. "All roots of the quartic ``p(s; K) = det(sI − A + bK)`` (affine
-in ``K``) lie in ``{Re s ≤ −α, ζ ≥ z}``" is written exactly and smoothly: ``p`` equals
+**Constraints**, verified at every grid speed: the torque gradient within
+``gradient_tolerance`` of the reference (linear); every pole of the nominal loop in the
+region; with ``K`` fixed, every pole of the loop at each corner of the box
+``C_F (1 ± Δ_C), C_R (1 ± Δ_C)`` and at ``box_samples`` in the region scaled by
+``robust_fraction``. Both regions are designed for tightened by ``region_margin``.
+"All roots of the quartic ``χ(s; K) = det(sI − A + B_u K)`` (affine in ``K``) lie in
+``{Re s ≤ −σ, damping ratio ≥ ζ}``" is written exactly and smoothly: ``χ`` equals
 ``(s² + b₁ s + c₁)(s² + b₂ s + c₂)`` (four bilinear equalities; every real quartic
 factors so, pairing conjugate roots or two real roots), and ``s² + b s + c`` has its
-roots in the region iff ``b − 2α ≥ 0``, ``c − α b + α² ≥ 0`` (the shifted quadratic is
-Hurwitz) and ``b² − 4 z² c ≥ 0``. The first two are the variables' bounds (the
+roots in the region iff ``b − 2σ ≥ 0``, ``c − σ (b − σ) ≥ 0`` (the shifted quadratic
+is Hurwitz) and ``b² − 4 ζ² c ≥ 0``. The first two are the variables' bounds (the
 quadratics are parametrised by their shifted coefficients), the last one is a
 constraint; a frequency limit adds three more.
 
-**Infeasibility.** Every plant polynomial is written for a region shifted right by
-a per-speed slack ``t ≥ 0`` [1/s] with a large linear penalty, so the NLP always has
-a solution; where the constraints cannot be met, ``t > 0`` is the smallest shift of
-the region the gains can reach (the best margin). Nothing is reported on the
+**Infeasibility.** Every plant polynomial is written for a region shifted right by a
+slack ``σ_Δ ≥ 0`` [1/s] of its speed with a large linear penalty, so the NLP always
+has a solution; where the constraints cannot be met, ``σ_Δ > 0`` is the smallest shift
+of the region the gains can reach (the best margin). Nothing is reported on the
 solver's word: :func:`feel_optimal_design` verifies every speed by eigenvalues (and
 the torque gradient by the study's steady-state formula) and flags the speeds that
 fail (``region_feasible``).
 
-**Solution.** The per-speed pieces are CasADi ``Function`` s with the plant data as
-parameters; the derivatives (gradient, sparse Jacobian, upper-triangular Hessian of
-the Lagrangian) are built once per speed in SX and ``map``-ped over the speeds, and
-the block-diagonal sparsity is restored with ``sparsity_cast``, so building the NLP
-does not grow with the grid. The solve has two stages:
+**The schedule on knots.** The gains are those of knots, grid speeds at most
+``1 + knot_spacing`` apart, with ``v K(v)`` linear between neighbouring knots (as the
+exported tables interpolate). The objective over the grid is a quadratic and every
+grid speed's torque-gradient band a linear row in the knots' gains. The poles are
+constrained at the knots, with an active set of box points; after each solve, the
+eigenvalues at every grid speed add the box points that come near their region and,
+between constrained speeds, the grid speed that fails the verification worst, and the
+NLP is solved again from where it stopped.
 
-1. a *continuation sweep* on evenly spaced speeds from 1 m/s (at most 0.5 m/s apart):
-   one small IPOPT NLP per speed in increasing speed, the smoothness term towards the
+**Solution.** One per-polynomial SX function (rows, Jacobians, Hessian blocks) is
+built once and ``map``-ped over the polynomials; the NLP's derivatives are assembled
+from the mapped blocks with ``sparsity_cast`` and the constant quadratic and linear
+parts, and the IPOPT solvers are cached per structure. The solve has two stages:
+
+1. a *continuation sweep* on a geometric path from 1 m/s (neighbouring speeds at most
+   :data:`CONTINUATION_RATIO` apart): one small NLP per speed in increasing speed (the
+   same structure with one knot and every box point), the smoothness term towards the
    previous speed's gains, each warm-started (primal and dual) from the previous
    speed's solution extrapolated linearly; the first from the ``feel-emulation`` law;
-2. *one* NLP over the grid with the exact smoothness coupling, started from the
-   sweep's gains and multipliers interpolated to the grid, with an active set of box
-   points per speed (the nominal loop and the box points near their region; a point
-   that comes near its region is added and the NLP solved again; the others are
-   checked by eigenvalues), which keeps its KKT system about a third of the size.
+2. the *joint* NLP over the knots with the exact objective and every torque-gradient
+   row, started primal-dual from the sweep interpolated to the knots.
 
 Why: the problem is not convex and each interior-point line search is global (the
 hardest speed sets the step for all), so from the ``feel-emulation`` law directly the
-joint NLP on the default grid needs 594 iterations and ends in a worse local optimum;
-one NLP per speed jumps between local optima from speed to speed.
+joint NLP ends in a worse local optimum; one NLP per speed jumps between local optima
+from speed to speed.
 """
 
 from __future__ import annotations

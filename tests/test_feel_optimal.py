@@ -332,8 +332,9 @@ def test_schedule_is_smooth(study: SweepResult) -> None:
     Kt = K / (REF.U_max * np.sqrt(np.diag(Q)))  # Bryson-scaled, dimensionless
     span = Kt.max(axis=0) - Kt.min(axis=0)
     # no jump and no kink bigger than 10 % of a gain's range between neighbouring
-    # 0.1 m/s points (a table the export can interpolate; with w_S = 0.1 the solution
-    # changes branch at 2 m/s with a kink of 30 %)
+    # 0.1 m/s points (a table the export can interpolate; the largest kink, 4 % at
+    # 2 m/s where the knots change from every grid speed to 10 % apart, is well inside;
+    # one set of per-speed gains jumping to another local optimum would not be)
     assert np.all(np.abs(np.diff(Kt, 2, axis=0)) <= 0.10 * span)
     assert np.all(np.abs(np.diff(Kt, axis=0)) <= 0.10 * span)
 
