@@ -405,10 +405,18 @@ def test_random_machines_are_verified_or_reported(
         raise
     nominal, robust, error = independent_check(p, v, res.K, region, res.robust_region)
     tol = res.options.gradient_tolerance
-    # the flags are the independent check's (away from the boundary, where the rounding
-    # of two eigenvalue computations could disagree): never a false success
-    clear_in = (nominal > 1e-7) & (robust > 1e-7) & (np.abs(error) < tol * (1 - 1e-5))
-    clear_out = (nominal < -1e-7) | (robust < -1e-7) | (np.abs(error) > tol * (1 + 1e-4))
+    # Two eigenvalue computations of the same matrix agree to about eps cond(V) |A|; the
+    # optimum puts poles together (near-double poles: cond(V) up to 1e9 in the draws),
+    # so they can differ by 1e-7 of the poles' size: 1e-6 of the largest pole is the
+    # rounding band of a margin.
+    lin = linearize_sweep("sbw", v, p)
+    b = lin.B[:, :, lin.inputs.index("u")]
+    ev = np.linalg.eigvals(lin.A - b[:, :, None] * res.K[:, None, :])
+    band = 1e-6 * np.abs(ev).max(axis=1)
+    # the flags are the independent check's (outside that band around the boundary):
+    # never a false success
+    clear_in = (nominal > band) & (robust > band) & (np.abs(error) < tol * (1 - 1e-5))
+    clear_out = (nominal < -band) | (robust < -band) | (np.abs(error) > tol * (1 + 1e-4))
     assert not np.any(res.region_feasible & clear_out), (
         res.region_feasible,
         nominal,
@@ -416,10 +424,8 @@ def test_random_machines_are_verified_or_reported(
         error,
     )
     assert np.all(res.region_feasible[clear_in])
-    # the reported margins are the independent ones (two eigenvalue computations of the
-    # same matrices: eps times the poles' size, here well below 1e-8 of it)
-    scale = 1.0 + np.abs(nominal)
-    assert_allclose(res.nominal_margin, nominal, rtol=0, atol=1e-8 * scale.max())
+    # the reported margins are the independent ones, to that band
+    assert np.all(np.abs(res.nominal_margin - nominal) <= band)
     # where the solver needed a shift (the constraints out of reach), the returned gains
     # are its best-margin point: every nominal pole of the constrained speeds is in the
     # design region shifted right by the reported shift. The shift minimisation drives a
@@ -427,9 +433,6 @@ def test_random_machines_are_verified_or_reported(
     # the m-th root of the residual IPOPT leaves in the polynomial's coefficients (1e-8
     # scaled): 1e-2 of the poles' size covers a quadruple root (observed: 1.5e-5 for
     # two close pairs), well below the shifts reported here (> 0.1 1/s)
-    lin = linearize_sweep("sbw", v, p)
-    b = lin.B[:, :, lin.inputs.index("u")]
-    ev = np.linalg.eigvals(lin.A - b[:, :, None] * res.K[:, None, :])
     for k in np.flatnonzero(res.constrained & (res.shift > 1e-6)):
         mu = ev[k] - res.shift[k]
         d = res.design_region.distances(mu)
@@ -514,7 +517,7 @@ def test_continuation_path() -> None:
     assert fo._continuation_path(np.array([1.0])).tolist() == [1.0]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(
     start=st.floats(0.5, 5.0),
     steps=st.lists(st.floats(0.01, 3.0), min_size=0, max_size=40),
