@@ -39,6 +39,15 @@ from .export_c import (
     check_prefix,
     export_c,
 )
+from .feel_optimal import (
+    DEFAULT_BOX_SAMPLES,
+    DEFAULT_FREQUENCIES,
+    FeelOptimalOptions,
+    FeelOptimalResult,
+    FeelOptimalStats,
+    FeelOptimalWeights,
+    feel_optimal_design,
+)
 from .identification import (
     CorneringStiffnessEstimator,
     IdentificationSettings,
@@ -112,7 +121,9 @@ from .sampled import (
 )
 
 __all__ = [
+    "DEFAULT_BOX_SAMPLES",
     "DEFAULT_DAMPING_RANGE",
+    "DEFAULT_FREQUENCIES",
     "DEFAULT_REGION",
     "DELAYS",
     "EMULATION_LAWS",
@@ -139,6 +150,10 @@ __all__ = [
     "DiscreteController",
     "EmulationLaw",
     "IdentificationSettings",
+    "FeelOptimalOptions",
+    "FeelOptimalResult",
+    "FeelOptimalStats",
+    "FeelOptimalWeights",
     "IntervalCertificate",
     "KalmanObserver",
     "LqrBatchInfo",
@@ -181,6 +196,7 @@ __all__ = [
     "feel_lqr_weights",
     "identified_gain",
     "identify_stiffness",
+    "feel_optimal_design",
     "kalman_observer",
     "lqr",
     "lqr_batch",

@@ -55,6 +55,7 @@ from rwsteer.design import (
     design,
     emulation_gain_function,
     feel_lqr_design,
+    feel_optimal_design,
     lqr_design,
 )
 from rwsteer.design._c_templates import c_literal
@@ -231,6 +232,7 @@ def references() -> dict[str, FloatArray]:
         "feel-lqr": feel_lqr_design(REF, SPEEDS, damping=FEEL_DAMPING)[0],
         "optimal-damping": damping_schedule(REF, SPEEDS, DEFAULT_REGION).K,
         "feel-emulation": damping_schedule(REF, SPEEDS, DEFAULT_REGION, law="front-axle").K,
+        "feel-optimal": feel_optimal_design(REF, SPEEDS).K,
     }
     for m in METHODS:
         if m not in out and m != "emulation":
