@@ -115,18 +115,22 @@ def _closed_forms(T: complex, G: complex, amplitude: float) -> dict[str, float]:
 
 
 @pytest.fixture(scope="module")
-def linear_study() -> SweepResult:
-    return speed_sweep(speeds=[5.0, 11.0, 20.0])
+def linear_studies() -> dict[float, SweepResult]:
+    # one study per speed: a manoeuvre designs at its own speed alone, and the
+    # feel-optimal schedule at a speed depends on the grid it is designed on (the
+    # smoothness term couples the speeds); the pointwise designs do not care
+    return {v: speed_sweep(speeds=[v]) for v in (5.0, 11.0, 20.0)}
 
 
 @pytest.mark.parametrize("v", [5.0, 11.0, 20.0])
 @pytest.mark.parametrize("design", DESIGNS)
 def test_small_weave_equals_the_linear_frequency_response(
-    linear_study: SweepResult, design: str, v: float
+    linear_studies: dict[float, SweepResult], design: str, v: float
 ) -> None:
     amplitude = 0.01  # g: steering angles below 1°, the chassis geometry is linear to 1e-4
     res = _linear_weave(design, WIDE, v, amplitude)
-    k = list(linear_study.speeds).index(v)
+    linear_study = linear_studies[v]
+    k = 0
     ref = {
         "torque_gradient_0g": linear_study.metric(design, "weave_torque_gradient")[k],
         # the study's weave is 0.1 g; the torque at 0 g scales with the amplitude
