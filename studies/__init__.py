@@ -46,6 +46,7 @@ from .sweep import (
     SweepResult,
     speed_sweep,
 )
+from .tradeoff import TRADEOFF_BOXES, Tradeoff, TradeoffPoint, tradeoff_study
 from .validity import ValidityResult, validity_study
 from .weave import WEAVE_METRICS, WeaveResult, weave_test
 
@@ -58,6 +59,7 @@ __all__ = [
     "LANE_CHANGE_METRICS",
     "MANEUVER_DESIGNS",
     "METRICS",
+    "TRADEOFF_BOXES",
     "WEAVE_METRICS",
     "Claim",
     "DesignSweep",
@@ -72,6 +74,8 @@ __all__ = [
     "PreviewDriver",
     "StudyResult",
     "SweepResult",
+    "Tradeoff",
+    "TradeoffPoint",
     "ValidityResult",
     "WeaveResult",
     "check_formats",
@@ -85,6 +89,7 @@ __all__ = [
     "render_html",
     "speed_sweep",
     "study_metadata",
+    "tradeoff_study",
     "validity_study",
     "weave_test",
     "write_study",

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from .identification_report import IdentificationStudy
     from .maneuver_report import ManeuverStudy
     from .sweep import SweepResult
+    from .tradeoff import Tradeoff
 
 __all__ = [
     "DEFAULT_FORMATS",
@@ -62,6 +63,7 @@ FIGURE_COST: Final = MappingProxyType(
         "schedule": 0.2,
         "weave_loops": 1.05,
         "lane_changes": 0.35,
+        "tradeoff": 0.4,
     }
 )
 """Relative time of drawing and rendering each figure to one format (seconds on the
@@ -198,6 +200,7 @@ def render_figures(
     jobs: int | None = None,
     maneuvers: ManeuverStudy | None = None,
     identification: IdentificationStudy | None = None,
+    tradeoff: Tradeoff | None = None,
 ) -> dict[str, dict[str, bytes]]:
     """Draw every figure of the report once and render it to each requested format.
 
@@ -224,6 +227,9 @@ def render_figures(
         An identification section (:func:`~rwsteer.studies.identification_study`) whose
         figures (:data:`~rwsteer.studies.identification_report.IDENTIFICATION_FIGURES`)
         are drawn too.
+    tradeoff
+        A trade-off section (:func:`~rwsteer.studies.tradeoff_study`) whose figure
+        ``tradeoff`` is drawn too (last).
 
     Returns
     -------
@@ -252,6 +258,8 @@ def render_figures(
         specs += [
             (stem, getattr(identification, method)) for stem, _, method in IDENTIFICATION_FIGURES
         ]
+    if tradeoff is not None:
+        specs.append(("tradeoff", tradeoff.plot))
     costs = [FIGURE_COST.get(stem, 1.0) * len(fmts) for stem, _ in specs]
     total = sum(costs)
     done = 0.0
@@ -381,6 +389,7 @@ def render_html(
     maneuver_figures: Mapping[str, Mapping[str, bytes]] | None = None,
     identification: IdentificationStudy | None = None,
     identification_figures: Mapping[str, Mapping[str, bytes]] | None = None,
+    tradeoff: Tradeoff | None = None,
 ) -> str:
     """The report as one HTML string with the figures embedded (no external files).
 
@@ -499,6 +508,10 @@ def render_html(
             else identification_figures
         )
         parts.append(identification.html_section(ifigs))
+    if tradeoff is not None:
+        drawn = (figures or {}).get("tradeoff")
+        png = drawn["png"] if drawn is not None else render_figure(tradeoff.plot, ("png",))["png"]
+        parts.append(tradeoff.html_section(png))
     parts.append("<h2>Machine parameters</h2>")
     values = P.as_dict()
     parts.append(
@@ -530,6 +543,7 @@ def write_study(
     maneuvers: ManeuverStudy | None = None,
     jobs: int | None = None,
     identification: IdentificationStudy | None = None,
+    tradeoff: Tradeoff | None = None,
 ) -> list[str]:
     """Write the study folder: ``report.html``, the figure files, ``table.csv``,
     ``table.json``, ``summary.csv``, ``metadata.json`` (and, with ``maneuvers``, the
@@ -580,6 +594,10 @@ def write_study(
         The identification section (:func:`rwsteer.studies.identification_study`), or
         None.
 
+    tradeoff
+        The trade-off section (:func:`rwsteer.studies.tradeoff_study`), or None: adds the
+        figure ``tradeoff``, ``tradeoff.csv`` and ``tradeoff.json``.
+
     Returns
     -------
     list of str
@@ -604,7 +622,9 @@ def write_study(
     istems = (
         {stem for stem, _, _ in IDENTIFICATION_FIGURES} if identification is not None else set()
     )
+    tstems = {"tradeoff"} if tradeoff is not None else set()
     stems = [stem for stem, _ in _figure_stems(result)] + sorted(mstems) + sorted(istems)
+    stems += sorted(tstems)
     md = metadata if metadata is not None else study_metadata(result)
     rendered = tuple(f for f in FIGURE_FORMATS if f in fmts or f == "png")
     drawing = sum(FIGURE_COST.get(stem, 1.0) for stem in stems) * len(rendered)
@@ -620,8 +640,10 @@ def write_study(
         jobs=jobs,
         maneuvers=maneuvers,
         identification=identification,
+        tradeoff=tradeoff,
     )
-    figs = {s: f for s, f in everything.items() if s not in mstems and s not in istems}
+    # the main figures and the trade-off figure (render_html embeds it in its section)
+    figs = {s: f for s, f in everything.items() if s not in mstems | istems}
     mfigs = {stem: by_format for stem, by_format in everything.items() if stem in mstems}
     ifigs = {stem: by_format for stem, by_format in everything.items() if stem in istems}
     report("assembling the report", share)
@@ -633,6 +655,7 @@ def write_study(
         maneuver_figures=mfigs,
         identification=identification,
         identification_figures=ifigs,
+        tradeoff=tradeoff,
     )
     rows = result.rows()
     header = ["design", "speed", "damping"] + [m.name for m in METRICS]
@@ -667,6 +690,18 @@ def write_study(
             _write_maneuver_tables(stage, maneuvers)
         if identification is not None:
             identification.write_tables(stage)
+        if tradeoff is not None:
+            t_rows = tradeoff.rows()
+            t_header = list(t_rows[0])
+            write_csv(
+                stage / "tradeoff.csv",
+                t_header,
+                ([("" if r[h] is None else r[h]) for h in t_header] for r in t_rows),
+            )
+            write_json(
+                stage / "tradeoff.json",
+                {"boxes": [p.stiffness_box for p in tradeoff.sweep], "rows": t_rows},
+            )
         report("writing report.html", share + 3 * step)
         write_text(stage / "report.html", page)
         names = sorted(p.name for p in stage.iterdir())

@@ -155,6 +155,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "identification off and on, and adaptive lane changes at 11 m/s (about 35 s "
         "more with all three)",
     )
+    p.add_argument(
+        "--tradeoff",
+        action="store_true",
+        help="add the trade-off section: feel errors against robustness of every design, "
+        "and feel-optimal designed again for stiffness boxes of +-0, 10, 20, 30 %% "
+        "(needs fws-column in --designs; about 20 s more on the default grid)",
+    )
 
 
 def _design_names(designs: str) -> tuple[str, ...]:
@@ -193,6 +200,8 @@ def run(args: argparse.Namespace) -> int:
                 f"--identification needs an emulation design in --designs; allowed: "
                 f"{', '.join(IDENTIFICATION_DESIGNS)}"
             )
+    if args.tradeoff and "fws-column" not in _design_names(args.designs):
+        raise CliError("--tradeoff needs fws-column (the feel reference) in --designs")
     bar = ProgressBar()
     result = speed_sweep(
         params,
@@ -226,6 +235,12 @@ def run(args: argparse.Namespace) -> int:
             region=region,
             progress=lambda s, f: bar(s, COMPUTE_SHARE * (0.9 + 0.1 * f)),
         )
+    tradeoff = None
+    if args.tradeoff:
+        from rwsteer.studies import tradeoff_study
+
+        bar("trade-off sweep", COMPUTE_SHARE * 0.95)
+        tradeoff = tradeoff_study(result)
     md = study_metadata(
         result, argv=["rwsteer", *sys.argv[1:]], started=started, vehicle=args.vehicle
     )
@@ -239,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
         maneuvers=maneuvers,
         jobs=args.jobs,
         identification=identification,
+        tradeoff=tradeoff,
     )
     print(f"wrote {len(names)} files to {out}: {', '.join(names)}")
     for s in result.summary():
