@@ -41,6 +41,7 @@ from ..errors import SimulationError
 from ..models.linear import linearize_sweep
 from ..models.parameters import GRAVITY, ParameterError, Parameters
 from ..models.symbolic import check_convention
+from ._html import fmt_cell, html_table
 from .double_lane_change import LaneChangeResult, lane_change
 from .maneuvers import CONVERGENCE_BAND, MachineSetup
 from .response import closed_loop, signal_rows
@@ -384,11 +385,11 @@ class IdentificationStudy:
                 f"{row['speed']:g}",
                 f"{row['tyre_scale']:g}",
                 "on" if row["identification"] else "off",
-            ] + [_fmt(row[c]) for c, _ in FEEL_COLUMNS]
+            ] + [fmt_cell(row[c]) for c, _ in FEEL_COLUMNS]
             if row["failure"]:
                 cells[4] = "failed: " + row["failure"]
             rows.append(cells)
-        parts.append(_table(header, rows))
+        parts.append(html_table(header, rows))
         parts.append(f"<h3>Convergence (both axles within {100 * CONVERGENCE_BAND:g} %)</h3>")
         header = ["manoeuvre", "design", "speed [m/s]", "tyre factor"] + [
             f"{c} [{u}]" for c, u in CONVERGENCE_COLUMNS
@@ -400,11 +401,11 @@ class IdentificationStudy:
                 row["design"],
                 f"{row['speed']:g}",
                 f"{row['tyre_scale']:g}",
-            ] + [_fmt(row[c]) for c, _ in CONVERGENCE_COLUMNS]
+            ] + [fmt_cell(row[c]) for c, _ in CONVERGENCE_COLUMNS]
             if row["failure"]:
                 cells[4] = "failed: " + row["failure"]
             rows.append(cells)
-        parts.append(_table(header, rows))
+        parts.append(html_table(header, rows))
         for stem, title, _ in IDENTIFICATION_FIGURES:
             if stem in figures and "png" in figures[stem]:
                 b64 = base64.b64encode(figures[stem]["png"]).decode("ascii")
@@ -417,21 +418,6 @@ def _error(value: float | None, reference: float | None) -> float | None:
     if value is None or reference is None or reference == 0.0:
         return None
     return 100.0 * (value - reference) / reference
-
-
-def _fmt(x: Any) -> str:
-    if x is None:
-        return "–"
-    f = float(x)
-    return f"{f:.4g}" if math.isfinite(f) else "–"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    h = "".join(f"<th>{html.escape(c)}</th>" for c in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows
-    )
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def identification_study(

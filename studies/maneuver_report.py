@@ -24,6 +24,7 @@ from .._io import render_figure
 from ..design.regions import DEFAULT_REGION, PoleRegion
 from ..errors import SimulationError
 from ..models.parameters import GRAVITY, Parameters
+from ._html import fmt_cell, html_table
 from .catalog import DESIGN_LABELS, WEAVE_AMPLITUDE, WEAVE_FREQUENCY
 from .double_lane_change import LANE_CHANGE_METRICS, LaneChangeResult, lane_change
 from .maneuvers import check_maneuver_design
@@ -202,44 +203,29 @@ class ManeuverStudy:
         rows = []
         for row in self.weave_rows():
             cells = [row["design"], f"{row['speed']:g}"] + [
-                _fmt(row[m.name]) for m in WEAVE_METRICS
+                fmt_cell(row[m.name]) for m in WEAVE_METRICS
             ]
             if row["failure"]:
                 cells[2] = "failed: " + row["failure"]
             rows.append(cells)
-        parts.append(_table(header, rows))
+        parts.append(html_table(header, rows))
         parts.append(f"<h3>Double lane change at {self.lane_change_speed:g} m/s</h3>")
         header = ["design", "description"] + [f"{m.name} [{m.unit}]" for m in LANE_CHANGE_METRICS]
         rows = []
         for row in self.lane_change_rows():
             cells = [row["design"], DESIGN_LABELS[row["design"]]] + [
-                _fmt(row[m.name]) for m in LANE_CHANGE_METRICS
+                fmt_cell(row[m.name]) for m in LANE_CHANGE_METRICS
             ]
             if row["failure"]:
                 cells[2] = "failed: " + row["failure"]
             rows.append(cells)
-        parts.append(_table(header, rows))
+        parts.append(html_table(header, rows))
         for stem, title, _ in MANEUVER_FIGURES:
             if stem in figures and "png" in figures[stem]:
                 b64 = base64.b64encode(figures[stem]["png"]).decode("ascii")
                 parts.append(f"<h3>{html.escape(title)}</h3>")
                 parts.append(f"<img alt='{html.escape(title)}' src='data:image/png;base64,{b64}'>")
         return "\n".join(parts)
-
-
-def _fmt(x: Any) -> str:
-    if x is None:
-        return "–"
-    f = float(x)
-    return f"{f:.4g}" if math.isfinite(f) else "–"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    h = "".join(f"<th>{html.escape(c)}</th>" for c in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows
-    )
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def maneuver_study(

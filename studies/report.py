@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import functools
 import html
-import math
 import platform
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -19,6 +18,7 @@ import numpy as np
 
 from .._io import render_figure, staged_output_dir, write_bytes, write_csv, write_json, write_text
 from ..models.parameters import ParameterError, parameter_specs
+from ._html import fmt_cell, html_table
 from .catalog import DEFAULT_FORMATS, FIGURE_FORMATS, FigureFormat
 
 if TYPE_CHECKING:
@@ -294,25 +294,6 @@ def render_figures(
     return out
 
 
-def _fmt(x: Any, digits: int = 4) -> str:
-    if x is None:
-        return "–"
-    if isinstance(x, bool | np.bool_):
-        return "yes" if x else "no"
-    f = float(x)
-    if not math.isfinite(f):
-        return "–"
-    return f"{f:.{digits}g}"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    h = "".join(f"<th>{html.escape(c)}</th>" for c in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows
-    )
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
-
-
 def _sampled_section(result: SweepResult) -> list[str]:
     """The report's sampled-data section: the ECU at the study's sample time."""
     from .catalog import STEER_BY_WIRE
@@ -344,15 +325,15 @@ def _sampled_section(result: SweepResult) -> list[str]:
                 n,
                 str(s["sampled_stable_speeds"]),
                 str(s["sampled_in_region_speeds"]),
-                _fmt(s["min_max_sample_time"]),
-                _fmt(_finite_extreme(np.nanmin, m["rendered_damping"])),
-                _fmt(_finite_extreme(np.nanmax, m["rendered_damping"])),
-                _fmt(_finite_extreme(np.nanmin, m["passivity_margin"])),
+                fmt_cell(s["min_max_sample_time"]),
+                fmt_cell(_finite_extreme(np.nanmin, m["rendered_damping"])),
+                fmt_cell(_finite_extreme(np.nanmax, m["rendered_damping"])),
+                fmt_cell(_finite_extreme(np.nanmin, m["passivity_margin"])),
                 str(s["passive_speeds"]),
             ]
         )
     parts.append(
-        _table(
+        html_table(
             [
                 "design",
                 "stable [m/s]",
@@ -444,14 +425,14 @@ def render_html(
                 f"{100 * s['in_region_fraction']:.0f} %",
                 s["in_region_speeds"],
                 s["stable_speeds"],
-                _fmt(s["max_spectral_abscissa"]),
-                _fmt(s["median_feel_error"]),
-                _fmt(s["max_peak_voltage"]),
-                _fmt(s["min_robustness"]),
+                fmt_cell(s["max_spectral_abscissa"]),
+                fmt_cell(s["median_feel_error"]),
+                fmt_cell(s["max_peak_voltage"]),
+                fmt_cell(s["min_robustness"]),
             ]
         )
     parts.append(
-        _table(
+        html_table(
             [
                 "design",
                 "description",
@@ -485,9 +466,10 @@ def render_html(
                 continue
             k = int(np.argmin(np.abs(result.speeds - sp)))
             rows.append(
-                [name, _fmt(result.speeds[k])] + [_fmt(d.metrics[m][k]) for m in metric_names]
+                [name, fmt_cell(result.speeds[k])]
+                + [fmt_cell(d.metrics[m][k]) for m in metric_names]
             )
-    parts.append(_table(header, rows))
+    parts.append(html_table(header, rows))
     for stem, title, _ in FIGURES:
         if stem not in figs:
             continue
@@ -515,7 +497,7 @@ def render_html(
     parts.append("<h2>Machine parameters</h2>")
     values = P.as_dict()
     parts.append(
-        _table(
+        html_table(
             ["symbol", "value", "unit", "meaning"],
             [
                 [s.symbol, f"{values[s.symbol]:.6g}", s.unit, s.description]
@@ -525,7 +507,9 @@ def render_html(
     )
     parts.append("<h2>Metrics</h2>")
     parts.append(
-        _table(["metric", "unit", "meaning"], [[m.name, m.unit, m.description] for m in METRICS])
+        html_table(
+            ["metric", "unit", "meaning"], [[m.name, m.unit, m.description] for m in METRICS]
+        )
     )
     parts.append("</body></html>\n")
     return "\n".join(parts)

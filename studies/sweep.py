@@ -411,6 +411,31 @@ def _in_region(poles: NDArray[np.complex128], region: PoleRegion) -> NDArray[np.
     return inside
 
 
+def _loop_metrics(
+    A_cl: FloatArray,
+    B_tau: FloatArray,
+    C: FloatArray,
+    poles: NDArray[np.complex128],
+    region: PoleRegion,
+) -> tuple[dict[str, NDArray[Any]], FloatArray]:
+    """The modal, static (feel) and linear weave metrics of closed loops ``(N, n, n)``
+    with their sorted ``poles``, and the steady outputs per unit torque ``(N, 6)``."""
+    metrics: dict[str, NDArray[Any]] = dict(_modal_metrics(poles, region))
+    static, y_ss = _static_metrics(A_cl, B_tau, C)
+    metrics.update(static)
+    metrics.update(
+        weave_metrics(A_cl, B_tau, C, frequency=WEAVE_FREQUENCY, amplitude=WEAVE_AMPLITUDE)
+    )
+    return metrics, y_ss
+
+
+def _feel_error(torque_gradient: FloatArray, reference: FloatArray) -> FloatArray:
+    """Torque-gradient error against the reference's [%] (NaN/inf where it is 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = (torque_gradient - reference) / reference * 100.0
+    return out
+
+
 def _static_metrics(
     A: FloatArray, B: FloatArray, C: FloatArray
 ) -> tuple[dict[str, FloatArray], FloatArray]:
@@ -910,12 +935,7 @@ def speed_sweep(
         A_cl, B_tau = closed_loop(sweep, K)
         C = signal_rows(sweep, P, K)
         poles = sorted_poles(np.linalg.eigvals(A_cl))
-        metrics: dict[str, NDArray[Any]] = dict(_modal_metrics(poles, region))
-        static, y_ss = _static_metrics(A_cl, B_tau, C)
-        metrics.update(static)
-        metrics.update(
-            weave_metrics(A_cl, B_tau, C, frequency=WEAVE_FREQUENCY, amplitude=WEAVE_AMPLITUDE)
-        )
+        metrics, y_ss = _loop_metrics(A_cl, B_tau, C, poles, region)
         metrics.update(_step_metrics(A_cl, B_tau, C, y_ss, torque, P, name in STEER_BY_WIRE))
         sys_name = name if name in COLUMNS else "sbw"
         dF, dR = _stiffness_directions(sys_name, P, v)
@@ -952,8 +972,7 @@ def speed_sweep(
         )
     ref = results["fws-column"].metrics["torque_gradient"]
     for d in results.values():
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d.metrics["feel_error"] = (d.metrics["torque_gradient"] - ref) / ref * 100.0
+        d.metrics["feel_error"] = _feel_error(d.metrics["torque_gradient"], ref)
     ordered = {n: results[n] for n in chosen}
     report("step responses", 0.95)
     steps = _step_data(ordered, v, np.asarray(step_speeds, dtype=float))

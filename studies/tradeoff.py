@@ -26,13 +26,14 @@ import numpy as np
 from ..design.feel_optimal import FeelOptimalOptions, feel_optimal_design
 from ..models.linear import linearize_sweep, sorted_poles
 from ..models.parameters import ParameterError
-from .catalog import DESIGN_LABELS, STEER_BY_WIRE, WEAVE_AMPLITUDE, WEAVE_FREQUENCY
-from .response import closed_loop, signal_rows, weave_metrics
+from ._html import fmt_cell, html_table
+from .catalog import DESIGN_LABELS, STEER_BY_WIRE
+from .response import closed_loop, signal_rows
 from .sweep import (
     SweepResult,
-    _modal_metrics,
+    _feel_error,
+    _loop_metrics,
     _robustness,
-    _static_metrics,
     _stiffness_directions,
 )
 
@@ -188,35 +189,17 @@ class Tradeoff:
     def html_section(self, png: bytes | None) -> str:
         """The report's section: the table and the embedded figure."""
         import base64
-        import html
-
-        def cell(x: Any) -> str:
-            if x is None:
-                return "–"
-            if isinstance(x, bool):
-                return "yes" if x else "no"
-            if isinstance(x, float):
-                return "–" if not math.isfinite(x) else f"{x:.4g}"
-            return html.escape(str(x))
 
         head = ["design", "δ", "steady feel error [%]", "weave error [%]", "robustness [%]"]
         head.append("constraints met")
-        body = "".join(
-            "<tr>"
-            + "".join(
-                f"<td>{cell(v)}</td>"
-                for v in (
-                    p.label,
-                    p.stiffness_box,
-                    p.feel_error,
-                    p.weave_error,
-                    p.robustness,
-                    p.feasible,
-                )
-            )
-            + "</tr>"
+        rows = [
+            [p.label]
+            + [
+                fmt_cell(v)
+                for v in (p.stiffness_box, p.feel_error, p.weave_error, p.robustness, p.feasible)
+            ]
             for p in (*self.designs, *self.sweep)
-        )
+        ]
         parts = [
             "<h2>Trade-off: feel against robustness</h2>",
             "<p>Each steer-by-wire design over the study's speeds: the largest steady "
@@ -226,9 +209,7 @@ class Tradeoff:
             "where the loop is outside it). feel-optimal is designed again for stiffness "
             "boxes of half-width δ (its robust half region must hold over the box) and "
             "evaluated the same way.</p>",
-            "<table><thead><tr>"
-            + "".join(f"<th>{html.escape(h)}</th>" for h in head)
-            + f"</tr></thead><tbody>{body}</tbody></table>",
+            html_table(head, rows),
         ]
         if png is not None:
             data = base64.b64encode(png).decode("ascii")
@@ -279,19 +260,12 @@ def tradeoff_study(result: SweepResult, *, boxes: Sequence[float] = TRADEOFF_BOX
         )
         A_cl, B_tau = closed_loop(sbw, res.K)
         C = signal_rows(sbw, P, res.K)
-        metrics: dict[str, Any] = dict(
-            _modal_metrics(sorted_poles(np.linalg.eigvals(A_cl)), region)
-        )
-        static, _ = _static_metrics(A_cl, B_tau, C)
-        metrics.update(static)
-        metrics.update(
-            weave_metrics(A_cl, B_tau, C, frequency=WEAVE_FREQUENCY, amplitude=WEAVE_AMPLITUDE)
-        )
+        metrics: dict[str, Any]
+        metrics, _ = _loop_metrics(A_cl, B_tau, C, sorted_poles(np.linalg.eigvals(A_cl)), region)
         metrics["robustness"] = _robustness(
             A_cl, dF, dR, region, result.robustness_max, metrics["in_region"].astype(bool)
         )
-        with np.errstate(divide="ignore", invalid="ignore"):
-            metrics["feel_error"] = (metrics["torque_gradient"] - ref_gradient) / ref_gradient * 100
+        metrics["feel_error"] = _feel_error(metrics["torque_gradient"], ref_gradient)
         feasible = bool(np.all(res.region_feasible))
         sweep.append(
             _summary(
